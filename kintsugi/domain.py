@@ -1,0 +1,124 @@
+"""The contract between the engine and an environment adapter (layer S0).
+
+An adapter supplies episodes of named banks, an environment that resets and
+executes ground skill bindings, the S0 raw facts of every observation, and the
+environment's own success signal. The engine never imports an adapter: domains
+are found by name through :mod:`kintsugi.registry`.
+
+Values crossing this boundary are plain Python ``int`` or ``str``. A ``str``
+that is a clingo identifier (``[a-z_][A-Za-z0-9_']*``) becomes a constant, any
+other ``str`` becomes a quoted string. Adapters should normalise object names
+into identifiers (``"alarm clock 1"`` -> ``alarmclock_1``) so KB rules can
+name them.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Protocol, runtime_checkable
+
+Value = int | str
+#: One S0 raw fact: predicate name followed by its arguments, e.g. ``("got", "oak_log", 1)``.
+RawFact = tuple
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode of a bank: everything needed to reset an environment deterministically."""
+
+    domain: str
+    bank: str
+    episode_id: str
+    horizon: int
+    family: str = ""
+    seed: int | None = None
+    #: adapter-specific, JSON-serialisable parameters (a game path, a goal item, ...)
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the policy may see after a reset or a step."""
+
+    facts: tuple[RawFact, ...]
+    #: the raw observation text, for logs and traces only (the KB sees ``facts``)
+    text: str = ""
+
+
+@dataclass(frozen=True)
+class PrimitiveCall:
+    """One call of an adapter primitive (declared ``primitive`` in the KB's S0)."""
+
+    name: str
+    args: tuple[Value, ...]
+
+    def render(self) -> str:
+        return f"{self.name}({', '.join(repr(a) for a in self.args)})"
+
+
+@dataclass(frozen=True)
+class StepResult:
+    observation: Observation
+    reward: float
+    done: bool
+    #: the environment's own success signal (never the KB's opinion of itself)
+    success: bool
+    #: True when the environment rejected the action (invalid / inadmissible command)
+    invalid: bool = False
+    feedback: str = ""
+
+
+@runtime_checkable
+class Env(Protocol):
+    def reset(self) -> Observation: ...
+
+    def execute(self, calls: tuple[PrimitiveCall, ...]) -> StepResult: ...
+
+    def close(self) -> None: ...
+
+
+class Domain(abc.ABC):
+    """An environment adapter found by name through the registry."""
+
+    #: registry name, e.g. ``"textcraft"``
+    name: str = ""
+
+    @abc.abstractmethod
+    def banks(self) -> Mapping[str, str]:
+        """Bank names (or name patterns such as ``seed:A-B``) with a one-line description."""
+
+    @abc.abstractmethod
+    def episodes(self, bank: str, **options: Any) -> list[EpisodeSpec]:
+        """The episodes of ``bank`` in a fixed order. Raises :class:`kintsugi.errors.DomainError`."""
+
+    @abc.abstractmethod
+    def make_env(self, spec: EpisodeSpec) -> Env:
+        """A fresh environment for one episode."""
+
+    def default_kb(self) -> str | None:
+        """Path of the KB this domain runs by default, or None."""
+        return None
+
+    def baselines(self) -> Mapping[str, Any]:
+        """Named peer baselines: callables ``(spec) -> EpisodeRecord`` run beside the KB policy."""
+        return {}
+
+
+def normalize_name(text: str) -> str:
+    """Turn an object name from observation text into a clingo identifier."""
+    out = []
+    for ch in text.strip().lower():
+        if ch.isalnum():
+            out.append(ch)
+        elif out and out[-1] != "_":
+            out.append("_")
+    name = "".join(out).strip("_") or "x"
+    if not name[0].isalpha():
+        name = "n_" + name
+    return name
+
+
+def as_raw_facts(items: Iterable[tuple]) -> tuple[RawFact, ...]:
+    """Deduplicate and sort raw facts so the same observation always yields the same tuple."""
+    return tuple(sorted(set(tuple(i) for i in items), key=lambda f: tuple((type(v).__name__, v) for v in f)))
