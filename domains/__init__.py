@@ -1,0 +1,1 @@
+"""Environment adapters, installed as ``kintsugi.domains.<name>`` and found by name through the registry."""

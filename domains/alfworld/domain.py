@@ -1,0 +1,125 @@
+"""The ALFWorld domain: banks of real ALFWorld text games, found by name through the registry."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+from kintsugi.domain import Domain, EpisodeSpec
+
+from .data import (
+    FAMILIES,
+    SPLIT_DOCS,
+    bank_paths,
+    episode_id_of,
+    family_of,
+    find_data_root,
+    list_splits,
+)
+from .errors import DomainError
+
+HORIZON = 50
+
+
+class AlfworldDomain(Domain):
+    """ALFWorld (TextWorld) household tasks; success is the game's own ``won``."""
+
+    name = "alfworld"
+
+    def __init__(self, data_root: str | Path | None = None):
+        self._explicit_root = data_root
+
+    # data root is looked up lazily so that importing the domain never fails
+    def data_root(self) -> Path:
+        return find_data_root(self._explicit_root)
+
+    def banks(self) -> Mapping[str, str]:
+        out: dict[str, str] = {}
+        try:
+            root = self.data_root()
+        except DomainError:
+            root = None
+        if root is not None:
+            for split in list_splits(root):
+                out[split] = SPLIT_DOCS.get(split, f"ALFWorld split {split}") + f" ({root}/json_2.1.1/{split})"
+        out["PATH[,PATH...]"] = "game files (game.tw-pddl) or folders of games, comma-separated"
+        out["@FILE / FILE"] = "a text file listing game files or folders, one a line (# comments)"
+        return out
+
+    def episodes(self, bank: str, **options: Any) -> list[EpisodeSpec]:
+        """Episodes of a bank in a fixed (path-sorted) order.
+
+        Options: ``horizon`` (default 50), ``families`` (iterable or comma-separated
+        task types to keep), ``limit`` (first N after filtering).
+        """
+        if not bank or not bank.strip():
+            raise DomainError("empty ALFWorld bank name")
+        bank_text = bank.strip()
+        if bank_text.startswith("@"):
+            bank_text = bank_text[1:]
+        root: Path | None
+        try:
+            root = self.data_root()
+        except DomainError:
+            root = None
+        looks_like_split = "," not in bank_text and "/" not in bank_text and not Path(bank_text).exists()
+        if looks_like_split and root is None:
+            self.data_root()  # raises the clear "data not found" error
+        paths = bank_paths(bank_text, root)
+        horizon = int(options.get("horizon", HORIZON))
+        families = options.get("families")
+        if isinstance(families, str):
+            families = [f.strip() for f in families.split(",") if f.strip()]
+        keep = set(families) if families else None
+        specs: list[EpisodeSpec] = []
+        seen: set[str] = set()
+        for path in paths:
+            path = path.resolve()
+            family = family_of(path)
+            if keep is not None and family not in keep:
+                continue
+            episode_id = episode_id_of(path, root)
+            if episode_id in seen:
+                continue
+            seen.add(episode_id)
+            specs.append(
+                EpisodeSpec(
+                    domain=self.name,
+                    bank=bank,
+                    episode_id=episode_id,
+                    horizon=horizon,
+                    family=family,
+                    seed=None,
+                    params={"gamefile": str(path)},
+                )
+            )
+        limit = options.get("limit")
+        if limit is not None:
+            specs = specs[: int(limit)]
+        return specs
+
+    def make_env(self, spec: EpisodeSpec):
+        from .env import AlfworldEnv
+
+        return AlfworldEnv(spec)
+
+    def default_kb(self) -> str | None:
+        for cand in (
+            Path(__file__).resolve().parent / "data" / "alfworld.kb",
+            Path(__file__).resolve().parents[2] / "kb" / "alfworld" / "alfworld.kb",
+        ):
+            if cand.is_file():
+                return str(cand)
+        return None
+
+    def contract_kb(self) -> str:
+        """Path of the S0 contract (``source``/``raw``/``primitive`` declarations)."""
+        return str(Path(__file__).resolve().parent / "contract.kb")
+
+    def baselines(self) -> Mapping[str, Any]:
+        from .baseline import run_baseline
+
+        return {"handcoded_expert_privileged": run_baseline}
+
+
+__all__ = ["AlfworldDomain", "FAMILIES", "HORIZON"]

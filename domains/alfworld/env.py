@@ -1,0 +1,218 @@
+"""One ALFWorld episode behind the kintsugi :class:`~kintsugi.domain.Env` protocol.
+
+The game is loaded the way ALFWorld's own text environment loads it
+(``textworld.gym.register_games`` with ``AlfredDemangler(shuffle=False)`` and
+``AlfredInfos``), but the TextWorld engine is asked for ``won`` and
+``admissible_commands`` only (plus ``extras=["gamefile"]``, which AlfredInfos
+fills in and which never reaches the policy). The policy therefore cannot see
+facts, the PDDL problem, policy commands, the walkthrough or an expert plan.
+
+The single primitive is ``command(str)``: the KB renders a text command over
+normalised names (``"take apple_1 from countertop_1"``); the env maps it back
+to the game's exact admissible command (``"take apple 1 from countertop 1"``)
+with a per-episode name map built from observed text.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+from pathlib import Path
+from typing import Any
+
+from kintsugi.domain import EpisodeSpec, Observation, PrimitiveCall, RawFact, StepResult, as_raw_facts, normalize_name
+
+from .data import check_game_file
+from .errors import DomainError
+from .tokenizer import NameMap, Tokenizer, command_key, parse_command
+
+#: What the policy's TextWorld env requests (and nothing else).
+POLICY_INFOS: dict[str, Any] = {"won": True, "admissible_commands": True, "extras": ["gamefile"]}
+#: EnvInfos fields that would leak the answer; the policy env must request none of them.
+PRIVILEGED_INFOS = ("facts", "policy_commands", "walkthrough", "game", "extras:walkthrough", "extras:expert_plan")
+
+PRIMITIVE = "command"
+
+_FALLBACK_TEMPLATES = {
+    "go": "go to {0}",
+    "open": "open {0}",
+    "close": "close {0}",
+    "take": "take {0} from {1}",
+    "put": "move {0} to {1}",
+    "heat": "heat {0} with {1}",
+    "cool": "cool {0} with {1}",
+    "clean": "clean {0} with {1}",
+    "slice": "slice {0} with {1}",
+    "examine": "examine {0}",
+    "use": "use {0}",
+    "look": "look",
+    "inventory": "inventory",
+    "help": "help",
+}
+
+
+def import_textworld():
+    """textworld, textworld.gym and alfworld's two wrappers, or a DomainError saying how to install them."""
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            import textworld
+            import textworld.gym
+            from alfworld.agents.environment.alfred_tw_env import AlfredDemangler, AlfredInfos
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise DomainError(
+            f"the ALFWorld adapter needs textworld and alfworld ({exc}); "
+            "install them with: pip install 'kintsugi[alfworld]' (alfworld==0.4.2 textworld==1.7.0)"
+        ) from exc
+    return textworld, textworld.gym, AlfredDemangler, AlfredInfos
+
+
+def policy_request_infos():
+    """The ``textworld.EnvInfos`` of the policy env: ``won``, ``admissible_commands``, ``extras=["gamefile"]``."""
+    textworld, _, _, _ = import_textworld()
+    return textworld.EnvInfos(**{k: (list(v) if isinstance(v, list) else v) for k, v in POLICY_INFOS.items()})
+
+
+def load_game(gamefile: str | Path, request_infos, horizon: int, extra_wrappers: tuple = ()):
+    """A TextWorld gym env for one ALFWorld game; broken files raise :class:`DomainError`."""
+    path = Path(gamefile)
+    if not path.is_file():
+        raise DomainError(f"ALFWorld game {path} does not exist")
+    check_game_file(path)
+    textworld, tw_gym, AlfredDemangler, AlfredInfos = import_textworld()
+    wrappers = [AlfredDemangler(shuffle=False), AlfredInfos, *extra_wrappers]
+    try:
+        env_id = tw_gym.register_games([str(path)], request_infos, max_episode_steps=horizon, wrappers=wrappers)
+        return tw_gym.make(env_id)
+    except Exception as exc:  # noqa: BLE001 - textworld raises many kinds
+        raise DomainError(f"ALFWorld game {path} could not be registered with TextWorld: {exc}") from exc
+
+
+class AlfworldEnv:
+    """A fresh environment for one ALFWorld episode (see the module docstring)."""
+
+    def __init__(self, spec: EpisodeSpec):
+        self.spec = spec
+        gamefile = spec.params.get("gamefile") if spec.params else None
+        if not gamefile:
+            raise DomainError(f"episode {spec.episode_id} has no 'gamefile' parameter")
+        self.gamefile = str(gamefile)
+        self.horizon = int(spec.horizon)
+        self.request_infos = policy_request_infos()
+        self._env = None
+        self.names = NameMap()
+        self.tokenizer = Tokenizer(self.names)
+        self.task_facts: tuple[RawFact, ...] = ()
+        self.admissible: list[str] = []
+        self._adm_index: dict[tuple, list[str]] = {}
+        self.steps = 0
+        self.score = 0.0
+        self.done = False
+        self.won = False
+        self.last: StepResult | None = None
+        self.last_infos: dict[str, Any] = {}
+        self.log: list[tuple[str, str]] = []
+        self.load_s = 0.0
+
+    # -- Env protocol -------------------------------------------------------
+    def reset(self) -> Observation:
+        t0 = time.perf_counter()
+        if self._env is None:
+            self._env = load_game(self.gamefile, self.request_infos, self.horizon)
+        try:
+            obs, infos = self._env.reset()
+        except DomainError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - the PDDL engine raises many kinds
+            raise DomainError(f"ALFWorld game {self.gamefile} could not be loaded: {type(exc).__name__}: {exc}") from exc
+        self.load_s = time.perf_counter() - t0
+        self.names = NameMap()
+        self.tokenizer = Tokenizer(self.names)
+        self.task_facts = tuple(self.tokenizer.task(obs))
+        self.steps = 0
+        self.score = 0.0
+        self.done = False
+        self.won = bool(infos.get("won", False))
+        self.log = []
+        self.last = None
+        return self._observe(obs, infos)
+
+    def execute(self, calls: tuple[PrimitiveCall, ...]) -> StepResult:
+        if not calls:
+            raise DomainError("execute() needs at least one primitive call")
+        result: StepResult | None = None
+        reward = 0.0
+        invalid = False
+        for call in calls:
+            result = self._execute_one(call)
+            reward += result.reward
+            invalid = invalid or result.invalid
+            if result.done:
+                break
+        assert result is not None
+        return StepResult(result.observation, reward, result.done, result.success, invalid, result.feedback)
+
+    def close(self) -> None:
+        if self._env is not None:
+            with contextlib.suppress(Exception):
+                self._env.close()
+            self._env = None
+
+    # -- helpers ------------------------------------------------------------
+    def game_command(self, cmd: str) -> tuple[str, bool]:
+        """The exact game text for a KB command and whether it is admissible now."""
+        key = command_key(cmd)
+        if key is not None and key in self._adm_index:
+            options = self._adm_index[key]
+            first = cmd.strip().split()[0].lower() if cmd.strip() else ""
+            for option in options:
+                if option.split()[0] == first:
+                    return option, True
+            return options[0], True
+        parsed = parse_command(cmd)
+        if parsed is not None:
+            verb, args = parsed
+            template = "put {0} in {1}" if verb == "put" and cmd.strip().lower().startswith("put") else _FALLBACK_TEMPLATES[verb]
+            return template.format(*(self._game_name(a) for a in args)), False
+        return " ".join(self._game_name(tok) for tok in cmd.split()), False
+
+    def _game_name(self, text: str) -> str:
+        ident = normalize_name(text)
+        return self.names.game_name(ident) if ident in self.names.names else text
+
+    def _execute_one(self, call: PrimitiveCall) -> StepResult:
+        if call.name != PRIMITIVE or len(call.args) != 1 or not isinstance(call.args[0], str):
+            raise DomainError(f"ALFWorld has one primitive, command(str); got {call.render()}")
+        if self._env is None:
+            raise DomainError("execute() before reset()")
+        if self.done:
+            assert self.last is not None
+            return StepResult(self.last.observation, 0.0, True, self.won, True, "the episode is over")
+        text, admissible = self.game_command(call.args[0])
+        obs, score, done, infos = self._env.step(text)
+        self.steps += 1
+        reward = float(score) - self.score
+        self.score = float(score)
+        self.won = bool(infos.get("won", False))
+        self.done = bool(done) or self.won or self.steps >= self.horizon
+        self.log.append((text, obs))
+        observation = self._observe(obs, infos)
+        invalid = (not admissible) or obs.strip().startswith("Nothing happens")
+        self.last = StepResult(observation, reward, self.done, self.won, invalid, obs)
+        return self.last
+
+    def _observe(self, obs: str, infos: dict[str, Any]) -> Observation:
+        self.last_infos = dict(infos)
+        self.admissible = list(infos.get("admissible_commands") or [])
+        facts: list[RawFact] = list(self.task_facts)
+        facts.extend(self.tokenizer.observation(obs))
+        facts.extend(self.tokenizer.admissible(self.admissible))
+        self._adm_index = {}
+        for cmd in self.admissible:
+            key = command_key(cmd)
+            if key is not None:
+                self._adm_index.setdefault(key, []).append(cmd)
+        observation = Observation(as_raw_facts(facts), obs)
+        if self.last is None and self.steps == 0:
+            self.last = StepResult(observation, 0.0, False, self.won, False, obs)
+        return observation

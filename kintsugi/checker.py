@@ -1,0 +1,746 @@
+"""The KB type checker: ``TypeCheck(e, layer)`` for every entry, all errors in one run.
+
+``check(kb)`` returns a :class:`Checked` (symbol tables the compiler and the executor
+use) or raises :class:`KBTypeError` holding every diagnostic. Warnings (e.g. an
+unreachable rule) are kept on the result and printed by ``kintsugi check``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import re
+
+from . import ir
+from .errors import Diagnostic, KBTypeError, SourceCache, Span
+
+#: predicates the engine provides without a declaration
+BUILTIN_FIELDS = {"did": ("any",)}
+TEMPLATE_RE = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
+
+
+@dataclass(frozen=True)
+class Signature:
+    name: str
+    types: tuple[str, ...]
+    kind: str  # raw, field, ground, target, pred, relation, affordance, builtin
+    key: str
+
+
+@dataclass
+class Checked:
+    """A KB that passed the checker, with its symbol tables."""
+
+    kb: ir.KB
+    signatures: dict[str, Signature]
+    thresholds: dict[str, int]
+    types: dict[str, str | None]
+    objects: dict[str, str]
+    skills: dict[str, ir.Skill]
+    operators: dict[str, ir.Operator]
+    primitives: dict[str, ir.Primitive]
+    rules: dict[str, ir.Rule]
+    recoveries: dict[str, ir.Recovery]
+    monitors: dict[str, ir.Monitor]
+    tasks: dict[str, ir.Task]
+    #: rule name -> tasks/steps that gate it
+    gated: dict[str, list[tuple[str, str]]]
+    warnings: list[Diagnostic] = field(default_factory=list)
+
+    @property
+    def fields(self) -> list[str]:
+        return [s.name for s in self.signatures.values() if s.kind in ("field", "builtin")]
+
+
+class _Scope:
+    """Variable types inside one clause/rule/operator."""
+
+    def __init__(self) -> None:
+        self.types: dict[str, str] = {}
+
+
+class Checker:
+    def __init__(self, kb: ir.KB, sources: SourceCache | None = None):
+        self.kb = kb
+        self.sources = sources
+        self.diags: list[Diagnostic] = []
+        self.key = ""
+
+    # ------------------------------------------------------------ reporting
+    def err(self, code: str, msg: str, span: Span | None, key: str | None = None, notes=()) -> None:
+        self.diags.append(Diagnostic(code, msg, span, key or self.key, "error", list(notes)))
+
+    def warn(self, code: str, msg: str, span: Span | None, key: str | None = None) -> None:
+        self.diags.append(Diagnostic(code, msg, span, key or self.key, "warning"))
+
+    # ------------------------------------------------------------ tables
+    def build_tables(self) -> None:
+        kb = self.kb
+        self.types: dict[str, str | None] = {t: None for t in ir.BUILTIN_TYPES}
+        self.sigs: dict[str, Signature] = {
+            n: Signature(n, t, "builtin", f"L0.field.{n}") for n, t in BUILTIN_FIELDS.items()
+        }
+        self.thresholds: dict[str, int] = {}
+        self.objects: dict[str, str] = {}
+        self.skills: dict[str, ir.Skill] = {}
+        self.operators: dict[str, ir.Operator] = {}
+        self.primitives: dict[str, ir.Primitive] = {}
+        self.rules: dict[str, ir.Rule] = {}
+        self.recoveries: dict[str, ir.Recovery] = {}
+        self.monitors: dict[str, ir.Monitor] = {}
+        self.tasks: dict[str, ir.Task] = {}
+        self.clauses_of: dict[str, list[ir.Clause]] = {}
+        seen_keys: dict[str, ir.AnyEntry] = {}
+        behaviour_names: dict[str, str] = {}
+        for e in kb.entries:
+            self.key = e.key
+            if e.key in seen_keys:
+                first = seen_keys[e.key].span
+                self.err("duplicate-key", f"{e.key} is defined twice (first at {first})", e.span)
+                continue
+            seen_keys[e.key] = e
+            if isinstance(e, ir.TypeDef):
+                if e.name in ir.BUILTIN_TYPES:
+                    self.err("duplicate-key", f"type {e.name} is built in", e.span)
+                self.types[e.name] = e.parent
+            elif isinstance(e, (ir.Raw, ir.Relation)):
+                kind = e.kind
+                if e.name in self.sigs:
+                    other = self.sigs[e.name]
+                    self.err("duplicate-key", f"predicate {e.name} is already declared as {other.key}", e.span)
+                    continue
+                self.sigs[e.name] = Signature(e.name, e.types, kind, e.key)
+                if isinstance(e, ir.Relation):
+                    self.clauses_of[e.name] = list(e.clauses)
+            elif isinstance(e, ir.Threshold):
+                self.thresholds[e.name] = e.value
+            elif isinstance(e, ir.ObjectDef):
+                self.objects[e.name] = e.type
+            elif isinstance(e, ir.Skill):
+                self.skills[e.name] = e
+            elif isinstance(e, ir.Operator):
+                self.operators[e.name] = e
+            elif isinstance(e, ir.Primitive):
+                self.primitives[e.name] = e
+            elif isinstance(e, (ir.Rule, ir.Recovery, ir.Monitor)):
+                if e.name in behaviour_names:
+                    self.err(
+                        "duplicate-key",
+                        f"name {e.name} is already used by {behaviour_names[e.name]}; rules, recovery rules "
+                        "and monitors share one namespace",
+                        e.span,
+                    )
+                    continue
+                behaviour_names[e.name] = e.key
+                if isinstance(e, ir.Rule):
+                    self.rules[e.name] = e
+                elif isinstance(e, ir.Recovery):
+                    self.recoveries[e.name] = e
+                else:
+                    self.monitors[e.name] = e
+            elif isinstance(e, ir.Task):
+                self.tasks[e.name] = e
+
+    # ------------------------------------------------------------ types
+    def type_known(self, t: str, span: Span | None) -> bool:
+        if t not in self.types:
+            self.err("unknown-type", f"unknown type {t!r}", span, notes=self._suggest(t, self.types))
+            return False
+        return True
+
+    def ancestors(self, t: str) -> list[str]:
+        out = []
+        seen = set()
+        while t is not None and t not in seen:
+            seen.add(t)
+            out.append(t)
+            t = self.types.get(t)  # type: ignore[assignment]
+        return out
+
+    def compatible(self, a: str, b: str) -> bool:
+        if a == b or "any" in (a, b):
+            return True
+        if a in ("int", "str") or b in ("int", "str"):
+            return False
+        return a in self.ancestors(b) or b in self.ancestors(a)
+
+    def narrower(self, a: str, b: str) -> str:
+        if a == "any":
+            return b
+        if b == "any":
+            return a
+        return b if a in self.ancestors(b) else a
+
+    @staticmethod
+    def _suggest(name: str, pool) -> list[str]:
+        import difflib
+
+        close = difflib.get_close_matches(name, sorted(pool), n=3)
+        return [f"did you mean {', '.join(close)}?"] if close else []
+
+    # ------------------------------------------------------------ terms
+    def term_type(self, t: ir.Term, want: str, scope: _Scope) -> None:
+        """Check term ``t`` used where type ``want`` is expected, recording variable types."""
+        if isinstance(t, ir.Var):
+            if t.anonymous:
+                return
+            have = scope.types.get(t.name)
+            if have is None:
+                scope.types[t.name] = want
+            elif not self.compatible(have, want):
+                self.err(
+                    "type-mismatch",
+                    f"variable {t.name} is used as {have} and as {want}",
+                    t.span,
+                )
+            else:
+                scope.types[t.name] = self.narrower(have, want)
+        elif isinstance(t, ir.Int):
+            if want not in ("int", "any"):
+                self.err("type-mismatch", f"integer {t.value} where a {want} is expected", t.span)
+        elif isinstance(t, ir.Str):
+            if want not in ("str", "any"):
+                self.err("type-mismatch", f"string {t.dsl()} where a {want} is expected", t.span)
+        elif isinstance(t, ir.Const):
+            if t.name in self.thresholds:
+                if want not in ("int", "any"):
+                    self.err("type-mismatch", f"threshold {t.name} is an int; a {want} is expected", t.span)
+            elif want in ("int", "str"):
+                self.err("type-mismatch", f"constant {t.name} where an {want} is expected", t.span)
+            elif t.name in self.objects and not self.compatible(self.objects[t.name], want):
+                self.err("type-mismatch", f"object {t.name} has type {self.objects[t.name]}; a {want} is expected", t.span)
+        elif isinstance(t, ir.Func):
+            if want in ("int", "str"):
+                self.err("type-mismatch", f"compound term {t.dsl()} where an {want} is expected", t.span)
+            for a in t.args:
+                self.term_type(a, "any", scope)
+        elif isinstance(t, (ir.BinOp, ir.Neg)):
+            if want not in ("int", "any"):
+                self.err("type-mismatch", f"arithmetic {t.dsl()} where a {want} is expected", t.span)
+            for sub in (t.left, t.right) if isinstance(t, ir.BinOp) else (t.term,):
+                self.term_type(sub, "int", scope)
+        elif isinstance(t, ir.Aggregate):
+            self.err("aggregate-position", "an aggregate may only stand alone on one side of a comparison", t.span)
+
+    def atom(self, a: ir.Atom, scope: _Scope, *, prev: bool = False, head: bool = False) -> Signature | None:
+        sig = self.sigs.get(a.pred)
+        if sig is None:
+            pool = list(self.sigs)
+            self.err("undefined-predicate", f"undefined predicate {a.pred}/{a.arity}", a.span, notes=self._suggest(a.pred, pool))
+            for t in a.args:
+                self.term_type(t, "any", scope)
+            return None
+        if len(sig.types) != a.arity:
+            self.err(
+                "arity-mismatch",
+                f"{a.pred} takes {len(sig.types)} argument(s) ({', '.join(sig.types) or 'none'}), given {a.arity}",
+                a.span,
+                notes=[f"declared by {sig.key}"],
+            )
+            for t in a.args:
+                self.term_type(t, "any", scope)
+            return sig
+        if prev and sig.kind not in ("field", "builtin"):
+            self.err("prev-non-field", f"`prev {a.pred}` needs {a.pred} to be an L0 field (it is {sig.key})", a.span)
+        for t, want in zip(a.args, sig.types):
+            if head and isinstance(t, ir.Aggregate):
+                self.err("aggregate-position", "aggregates cannot appear in a head", t.span)
+                continue
+            self.term_type(t, want, scope)
+        return sig
+
+    def literals(self, body: tuple[ir.Literal, ...], scope: _Scope) -> None:
+        for lit in body:
+            if isinstance(lit, ir.AtomLit):
+                self.atom(lit.atom, scope, prev=lit.prev)
+            elif isinstance(lit, ir.Cmp):
+                aggs = [s for s in (lit.left, lit.right) if isinstance(s, ir.Aggregate)]
+                if len(aggs) == 2:
+                    self.err("aggregate-position", "compare an aggregate with a term, not with another aggregate", lit.span)
+                for side in (lit.left, lit.right):
+                    if isinstance(side, ir.Aggregate):
+                        self.aggregate(side, scope)
+                ordered = lit.op not in ("=", "!=")
+                if ordered:
+                    for side in (lit.left, lit.right):
+                        if not isinstance(side, ir.Aggregate):
+                            self.term_type(side, "int", scope)
+                else:
+                    left_t = self._infer(lit.left, scope)
+                    right_t = self._infer(lit.right, scope)
+                    for side, other in ((lit.left, right_t), (lit.right, left_t)):
+                        if not isinstance(side, ir.Aggregate):
+                            self.term_type(side, other, scope)
+
+    def aggregate(self, agg: ir.Aggregate, scope: _Scope) -> None:
+        inner = _Scope()
+        inner.types = dict(scope.types)
+        self.literals(agg.body, inner)
+        for t in agg.terms:
+            self.term_type(t, "int" if agg.fn in ("sum",) and t is agg.terms[0] else "any", inner)
+        # variables shared with the outer scope keep their (refined) types
+        for v in list(scope.types):
+            scope.types[v] = inner.types.get(v, scope.types[v])
+        bound = set()
+        for lit in agg.body:
+            if isinstance(lit, ir.AtomLit) and not lit.negated:
+                bound |= {v.name for v in _atom_vars(lit.atom)}
+        self.safety_of(agg.body, set(scope.types) | bound, "aggregate", agg.span, local=True)
+        for t in agg.terms:
+            for v in ir.term_vars(t):
+                if v.name not in bound and v.name not in scope.types:
+                    self.err("unsafe-variable", f"variable {v.name} of the aggregate is not bound by its body", v.span)
+
+    def _infer(self, t: ir.Term, scope: _Scope) -> str:
+        if isinstance(t, ir.Var):
+            return scope.types.get(t.name, "any")
+        if isinstance(t, (ir.Int, ir.BinOp, ir.Neg, ir.Aggregate)):
+            return "int"
+        if isinstance(t, ir.Str):
+            return "str"
+        if isinstance(t, ir.Const):
+            if t.name in self.thresholds:
+                return "int"
+            return self.objects.get(t.name, "any")
+        return "any"
+
+    # ------------------------------------------------------------ safety
+    def safety_of(
+        self,
+        body: tuple[ir.Literal, ...],
+        bound_outside: set[str],
+        what: str,
+        span: Span | None,
+        *,
+        extra: list[tuple[str, ir.Var]] = (),  # type: ignore[assignment]
+        local: bool = False,
+    ) -> set[str]:
+        """Report unsafe variables; return the set of variables the body binds."""
+        bound = set(bound_outside)
+        for lit in body:
+            if isinstance(lit, ir.AtomLit) and not lit.negated:
+                bound |= {v.name for v in _atom_vars(lit.atom)}
+            elif isinstance(lit, ir.Cmp) and isinstance(lit.right, ir.Aggregate) and isinstance(lit.left, ir.Var) and lit.op == "=":
+                bound.add(lit.left.name)
+            elif isinstance(lit, ir.Cmp) and isinstance(lit.left, ir.Aggregate) and isinstance(lit.right, ir.Var) and lit.op == "=":
+                bound.add(lit.right.name)
+        # assignments V = expr bind V once expr is bound (iterate to a fixpoint)
+        changed = True
+        while changed:
+            changed = False
+            for lit in body:
+                if isinstance(lit, ir.Cmp) and lit.op == "=":
+                    for var_side, expr in ((lit.left, lit.right), (lit.right, lit.left)):
+                        if (
+                            isinstance(var_side, ir.Var)
+                            and not var_side.anonymous
+                            and var_side.name not in bound
+                            and not isinstance(expr, ir.Aggregate)
+                            and all(v.name in bound for v in ir.term_vars(expr))
+                        ):
+                            bound.add(var_side.name)
+                            changed = True
+        for lit in body:
+            if isinstance(lit, ir.AtomLit) and lit.negated:
+                for v in _atom_vars(lit.atom):
+                    if v.name not in bound:
+                        self.err(
+                            "unsafe-variable",
+                            f"variable {v.name} occurs only under `not`; bind it in a positive literal first",
+                            v.span,
+                        )
+            elif isinstance(lit, ir.Cmp):
+                for side in (lit.left, lit.right):
+                    if isinstance(side, ir.Aggregate):
+                        for v in _agg_global_vars(side):
+                            if v.name not in bound and v.name not in bound_outside:
+                                pass  # aggregate-local variables are checked by aggregate()
+                        continue
+                    for v in ir.term_vars(side):
+                        if v.name not in bound:
+                            self.err(
+                                "unsafe-variable",
+                                f"variable {v.name} in a comparison is not bound by a positive literal",
+                                v.span,
+                            )
+                    if isinstance(side, ir.Var) and side.anonymous:
+                        self.err("unsafe-variable", "`_` cannot be compared", side.span)
+        for where, v in extra:
+            if v.name not in bound:
+                self.err("unsafe-variable", f"variable {v.name} in the {where} is not bound by a positive literal", v.span)
+        return bound
+
+    # ------------------------------------------------------------ entries
+    def check_relation(self, e: ir.Relation) -> None:
+        for t in e.types:
+            self.type_known(t, e.span)
+        for c in e.clauses:
+            scope = _Scope()
+            if c.head.pred != e.name:
+                self.err(
+                    "head-mismatch",
+                    f"a clause of {e.kind} {e.name} must have head {e.name}(...), not {c.head.pred}",
+                    c.head.span,
+                )
+            else:
+                self.atom(c.head, scope, head=True)
+            self.literals(c.body, scope)
+            if e.kind in ("relation", "affordance"):
+                if c.body or not all(ir.is_ground(a) for a in c.head.args):
+                    self.err("non-ground-fact", f"L2 {e.kind} {e.name} holds ground facts only", c.span)
+                    continue
+            head_vars = [("head", v) for v in ir.term_vars_many(c.head.args)]
+            anon = [a for a in c.head.args if isinstance(a, ir.Var) and a.anonymous]
+            for a in anon:
+                self.err("unsafe-variable", "`_` cannot appear in a head", a.span)
+            self.safety_of(c.body, set(), "clause", c.span, extra=head_vars)
+
+    def check_params(self, params: tuple[ir.Param, ...], scope: _Scope) -> None:
+        seen = set()
+        for p in params:
+            if p.var in seen:
+                self.err("duplicate-key", f"parameter {p.var} is declared twice", p.span)
+            seen.add(p.var)
+            if self.type_known(p.type, p.span):
+                scope.types[p.var] = p.type
+
+    def check_skill(self, e: ir.Skill) -> None:
+        scope = _Scope()
+        self.check_params(e.params, scope)
+        names = {p.var for p in e.params}
+        for call in e.calls:
+            prim = self.primitives.get(call.name)
+            if prim is None:
+                self.err("unknown-primitive", f"skill {e.name} calls undeclared primitive {call.name}", call.span, notes=self._suggest(call.name, self.primitives))
+                continue
+            if len(prim.types) != len(call.args):
+                self.err(
+                    "skill-arity",
+                    f"primitive {call.name} takes {len(prim.types)} argument(s), given {len(call.args)}",
+                    call.span,
+                )
+                continue
+            for arg, want in zip(call.args, prim.types):
+                if isinstance(arg, ir.Str):
+                    for m in TEMPLATE_RE.finditer(arg.value):
+                        if m.group(1) not in names:
+                            self.err("template-var", f"template placeholder {{{m.group(1)}}} is not a parameter of {e.name}", arg.span)
+                    continue
+                self.term_type(arg, want, scope)
+                for v in ir.term_vars(arg):
+                    if v.name not in names:
+                        self.err("unsafe-variable", f"variable {v.name} is not a parameter of skill {e.name}", v.span)
+
+    def resolve_action(self, action: ir.Action, scope: _Scope) -> tuple[str, tuple[ir.Param, ...]] | None:
+        """Check an action against its operator or skill; return (kind, params)."""
+        if action.name in self.operators:
+            target = self.operators[action.name]
+            kind = "operator"
+        elif action.name in self.skills:
+            target = self.skills[action.name]  # type: ignore[assignment]
+            kind = "skill"
+        else:
+            self.err(
+                "unresolved-action",
+                f"action {action.name} resolves to no operator or skill",
+                action.span,
+                notes=self._suggest(action.name, list(self.operators) + list(self.skills)),
+            )
+            for a in action.args:
+                self.term_type(a, "any", scope)
+            return None
+        params = target.params
+        if len(params) != len(action.args):
+            self.err(
+                "action-arity",
+                f"{kind} {action.name} takes {len(params)} argument(s) ({', '.join(p.dsl() for p in params)}), given {len(action.args)}",
+                action.span,
+            )
+            return None
+        for arg, p in zip(action.args, params):
+            self.term_type(arg, p.type, scope)
+        return kind, params
+
+    def check_operator(self, e: ir.Operator) -> None:
+        scope = _Scope()
+        self.check_params(e.params, scope)
+        self.literals(e.pre, scope)
+        for lit in e.eff:
+            if not isinstance(lit, ir.AtomLit) or lit.prev:
+                self.err("bad-effect", "an effect is an atom or `not atom`", getattr(lit, "span", e.span))
+        self.literals(tuple(l for l in e.eff if isinstance(l, ir.AtomLit)), scope)
+        bound = self.safety_of(e.pre, {p.var for p in e.params}, "precondition", e.span)
+        skill = self.skills.get(e.skill)
+        if skill is None:
+            self.err("unknown-skill", f"operator {e.name} binds undefined skill {e.skill}", e.span, notes=self._suggest(e.skill, self.skills))
+        elif len(skill.params) != len(e.skill_args):
+            self.err(
+                "skill-arity",
+                f"skill {e.skill} takes {len(skill.params)} argument(s) ({', '.join(p.dsl() for p in skill.params)}), "
+                f"operator {e.name} passes {len(e.skill_args)}",
+                e.span,
+            )
+        else:
+            for arg, p in zip(e.skill_args, skill.params):
+                have = self._infer(arg, scope)
+                if not self.compatible(have, p.type):
+                    self.err("skill-arg-type", f"skill {e.skill} expects {p.var}: {p.type}, operator {e.name} passes {arg.dsl()} : {have}", getattr(arg, "span", e.span))
+                self.term_type(arg, p.type, scope)
+        for arg in e.skill_args:
+            for v in ir.term_vars(arg):
+                if v.name not in bound:
+                    self.err("unsafe-variable", f"variable {v.name} of the skill call is not a parameter or bound by `pre`", v.span)
+        for lit in e.eff:
+            if isinstance(lit, ir.AtomLit):
+                for v in _atom_vars(lit.atom):
+                    if v.name not in bound:
+                        self.err("unsafe-variable", f"variable {v.name} of an effect is not a parameter or bound by `pre`", v.span)
+
+    def check_behaviour(self, guard: tuple[ir.Literal, ...], action: ir.Action, span: Span | None) -> None:
+        scope = _Scope()
+        self.literals(guard, scope)
+        resolved = self.resolve_action(action, scope)
+        op = self.operators.get(action.name) if resolved and resolved[0] == "operator" else None
+        extra = []
+        bound_by_pre: set[str] = set()
+        if op is not None:
+            # an action argument that is an operator parameter bound by `pre` is safe
+            pre_bound = set()
+            for lit in op.pre:
+                if isinstance(lit, ir.AtomLit) and not lit.negated:
+                    pre_bound |= {v.name for v in _atom_vars(lit.atom)}
+            for arg, p in zip(action.args, op.params):
+                if isinstance(arg, ir.Var) and p.var in pre_bound:
+                    bound_by_pre.add(arg.name)
+        for arg in action.args:
+            for v in ir.term_vars(arg):
+                extra.append(("action", v))
+        self.safety_of(guard, bound_by_pre, "guard", span, extra=extra)
+        for a in action.args:
+            if isinstance(a, ir.Var) and a.anonymous:
+                self.err("unsafe-variable", "`_` cannot be an action argument", a.span)
+
+    def check_monitor(self, e: ir.Monitor) -> None:
+        if not e.trigger:
+            self.err("monitor-incomplete", f"monitor {e.name} has no trigger", e.span)
+        scope = _Scope()
+        self.literals(e.trigger, scope)
+        self.safety_of(e.trigger, set(), "trigger", e.span)
+        if e.recover_rule is not None:
+            if e.recover_rule not in self.rules and e.recover_rule not in self.recoveries:
+                self.err(
+                    "monitor-incomplete",
+                    f"monitor {e.name} recovers with {e.recover_rule}, which is no rule or recovery rule",
+                    e.span,
+                    notes=self._suggest(e.recover_rule, list(self.rules) + list(self.recoveries)),
+                )
+        elif e.recover_action is not None:
+            self.check_behaviour(e.trigger, e.recover_action, e.span)
+        for name in e.protect:
+            if name not in self.rules and name not in self.recoveries:
+                self.err("unknown-rule", f"protected scope names {name}, which is no rule", e.span)
+
+    def check_task(self, e: ir.Task) -> None:
+        scope = _Scope()
+        self.check_params(e.params, scope)
+        self.literals(e.when, scope)
+        bound = self.safety_of(e.when, set(), "task trigger", e.span)
+        for p in e.params:
+            if p.var not in bound:
+                self.err("unsafe-variable", f"task parameter {p.var} is not bound by the task's `when`", p.span)
+        params = {p.var for p in e.params}
+        step_names = set()
+        for s in e.steps:
+            if s.name in step_names:
+                self.err("duplicate-key", f"step {s.name} appears twice in task {e.name}", s.span)
+            step_names.add(s.name)
+            sc = _Scope()
+            sc.types = dict(scope.types)
+            self.literals(s.until, sc)
+            self.safety_of(s.until, params, "until", s.span)
+            if s.rule is not None:
+                if s.rule not in self.rules:
+                    self.err("step-unresolved", f"step {s.name} of task {e.name} names {s.rule}, which is no L4 rule", s.span, notes=self._suggest(s.rule, self.rules))
+            elif s.action is not None:
+                resolved = self.resolve_action(s.action, sc)
+                if resolved is not None:
+                    for arg in s.action.args:
+                        for v in ir.term_vars(arg):
+                            if v.name not in params:
+                                self.err("unsafe-variable", f"variable {v.name} of step {s.name} is not a task parameter", v.span)
+        sc = _Scope()
+        sc.types = dict(scope.types)
+        self.literals(e.done, sc)
+        self.safety_of(e.done, params, "done", e.span)
+
+    # ------------------------------------------------------------ whole KB
+    def stratification(self) -> None:
+        """Report cycles through negation or aggregates among defined predicates."""
+        edges: dict[str, list[tuple[str, bool, ir.Literal]]] = {}
+        for pred, clauses in self.clauses_of.items():
+            out = edges.setdefault(pred, [])
+            for c in clauses:
+                for lit, neg in _body_deps(c.body):
+                    if lit.atom.pred in self.clauses_of:
+                        out.append((lit.atom.pred, neg, lit))
+        index: dict[str, int] = {}
+        low: dict[str, int] = {}
+        stack: list[str] = []
+        on: set[str] = set()
+        comp: dict[str, int] = {}
+        counter = [0]
+
+        def strong(v: str) -> None:
+            work = [(v, iter(edges.get(v, ())))]
+            index[v] = low[v] = counter[0]
+            counter[0] += 1
+            stack.append(v)
+            on.add(v)
+            while work:
+                node, it = work[-1]
+                advanced = False
+                for w, _neg, _lit in it:
+                    if w not in index:
+                        index[w] = low[w] = counter[0]
+                        counter[0] += 1
+                        stack.append(w)
+                        on.add(w)
+                        work.append((w, iter(edges.get(w, ()))))
+                        advanced = True
+                        break
+                    elif w in on:
+                        low[node] = min(low[node], index[w])
+                if advanced:
+                    continue
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
+                if low[node] == index[node]:
+                    while True:
+                        w = stack.pop()
+                        on.discard(w)
+                        comp[w] = index[node]
+                        if w == node:
+                            break
+
+        for v in sorted(edges):
+            if v not in index:
+                strong(v)
+        for pred in sorted(edges):
+            for w, neg, lit in edges[pred]:
+                if neg and comp.get(w) == comp.get(pred):
+                    self.err(
+                        "non-stratified",
+                        f"{pred} depends on {'not ' if isinstance(lit, ir.AtomLit) and lit.negated else 'an aggregate over '}{w}, "
+                        f"which depends on {pred} again: negation must be stratified",
+                        lit.span,
+                        key=self.sigs[pred].key,
+                    )
+
+    def reachability(self) -> None:
+        derivable = {n for n, s in self.sigs.items() if s.kind in ("raw", "builtin")}
+        derivable |= {n for n, cl in self.clauses_of.items() if cl}
+        for r in list(self.rules.values()) + list(self.recoveries.values()):
+            self.key = r.key
+            for lit in r.guard:
+                if isinstance(lit, ir.AtomLit) and not lit.negated and lit.atom.pred in self.sigs and lit.atom.pred not in derivable:
+                    self.warn("unreachable", f"rule {r.name} can never fire: {lit.atom.pred} has no clauses", lit.span)
+        seen: dict[tuple, str] = {}
+        for r in sorted(self.rules.values(), key=lambda r: -r.priority):
+            sig = (ir.body_dsl(r.guard), r.action.dsl())
+            if sig in seen:
+                self.key = r.key
+                self.warn("unreachable", f"rule {r.name} has the same guard and action as {seen[sig]} and never wins", r.span)
+            else:
+                seen[sig] = r.name
+        for name, m in self.monitors.items():
+            pass
+
+    def run(self) -> Checked:
+        self.build_tables()
+        for e in self.kb.entries:
+            self.key = e.key
+            if isinstance(e, ir.TypeDef):
+                if e.parent is not None:
+                    self.type_known(e.parent, e.span)
+                    if e.name in self.ancestors(e.parent):
+                        self.err("type-cycle", f"type {e.name} is its own ancestor", e.span)
+            elif isinstance(e, ir.ObjectDef):
+                self.type_known(e.type, e.span)
+            elif isinstance(e, (ir.Raw, ir.Primitive)):
+                for t in e.types:
+                    self.type_known(t, e.span)
+            elif isinstance(e, ir.Relation):
+                self.check_relation(e)
+            elif isinstance(e, ir.Threshold):
+                if e.lo > e.hi:
+                    self.err("threshold-bounds", f"threshold {e.name} has empty bounds [{e.lo}, {e.hi}]", e.span)
+                elif not e.lo <= e.value <= e.hi:
+                    self.err("threshold-bounds", f"threshold {e.name} = {e.value} is outside its bounds [{e.lo}, {e.hi}]", e.span)
+                if e.name in self.sigs or e.name in self.objects:
+                    self.err("duplicate-key", f"threshold {e.name} clashes with a predicate or object of that name", e.span)
+            elif isinstance(e, ir.Skill):
+                self.check_skill(e)
+            elif isinstance(e, ir.Operator):
+                self.check_operator(e)
+            elif isinstance(e, ir.Rule):
+                self.check_behaviour(e.guard, e.action, e.span)
+            elif isinstance(e, ir.Recovery):
+                if e.monitor not in self.monitors:
+                    self.err("unknown-monitor", f"recovery {e.name} is for {e.monitor}, which is no monitor", e.span, notes=self._suggest(e.monitor, self.monitors))
+                self.check_behaviour(e.guard, e.action, e.span)
+            elif isinstance(e, ir.Monitor):
+                self.check_monitor(e)
+            elif isinstance(e, ir.Task):
+                self.check_task(e)
+        self.key = ""
+        self.stratification()
+        self.reachability()
+        errors = [d for d in self.diags if d.severity == "error"]
+        if errors:
+            raise KBTypeError(self.diags, self.sources)
+        gated: dict[str, list[tuple[str, str]]] = {}
+        for t in self.tasks.values():
+            for s in t.steps:
+                if s.rule:
+                    gated.setdefault(s.rule, []).append((t.name, s.name))
+        return Checked(
+            kb=self.kb,
+            signatures=self.sigs,
+            thresholds=self.thresholds,
+            types=self.types,
+            objects=self.objects,
+            skills=self.skills,
+            operators=self.operators,
+            primitives=self.primitives,
+            rules=self.rules,
+            recoveries=self.recoveries,
+            monitors=self.monitors,
+            tasks=self.tasks,
+            gated=gated,
+            warnings=[d for d in self.diags if d.severity == "warning"],
+        )
+
+
+def _atom_vars(a: ir.Atom):
+    for t in a.args:
+        yield from ir.term_vars(t)
+
+
+def _agg_global_vars(agg: ir.Aggregate):
+    for t in agg.terms:
+        yield from ir.term_vars(t)
+
+
+def _body_deps(body: tuple[ir.Literal, ...], under_agg: bool = False):
+    for lit in body:
+        if isinstance(lit, ir.AtomLit) and not lit.prev:
+            yield lit, (lit.negated or under_agg)
+        elif isinstance(lit, ir.Cmp):
+            for side in (lit.left, lit.right):
+                if isinstance(side, ir.Aggregate):
+                    yield from _body_deps(side.body, True)
+
+
+def check(kb: ir.KB, sources: SourceCache | None = None) -> Checked:
+    """Type-check a KB; raise :class:`KBTypeError` listing every error."""
+    return Checker(kb, sources).run()

@@ -1,0 +1,265 @@
+"""Compile a checked KB into an answer-set program with a source map.
+
+Every generated clause is a :class:`CClause` (an IR head and body plus the entry key
+and DSL span it came from). The same clauses are rendered as ASP text for clingo and
+walked in Python to build proofs, so a proof node always names its KB entry.
+
+Internal predicates start with ``k_``:
+
+* ``k_fires(I, Action, SkillArgs)`` candidate ``I`` (a rule, recovery rule, monitor or
+  task step) proposes ``Action`` executed through its skill with ``SkillArgs``;
+* ``k_trig(M)`` monitor ``M`` triggered; ``k_supp(M)`` a protected rule fired;
+* ``k_task(T, Args)``, ``k_tdone(T, Args)``, ``k_sdone(T, S, Args)``, ``k_cur(T, S, Args)``
+  and ``k_on(T, S)`` for L7 task schemas.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from . import ir
+from .checker import Checked
+from .errors import Span
+
+NONE = ir.Const("k_none")
+
+
+@dataclass(frozen=True)
+class CClause:
+    head: ir.Atom
+    body: tuple[ir.Literal, ...]
+    key: str
+    span: Span
+    role: str  # relation | fires | trigger | suppress | task | stepdone | current | on | done
+
+    def asp(self) -> str:
+        if not self.body:
+            return f"{asp_atom(self.head)}."
+        return f"{asp_atom(self.head)} :- {', '.join(asp_lit(l) for l in self.body)}."
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One way the KB can propose an action."""
+
+    index: int
+    key: str
+    name: str
+    kind: str  # rule | recovery | monitor | step
+    priority: int
+    order: int
+    action: ir.Action
+    operator: str | None
+    skill: str
+    span: Span
+    clauses: tuple[int, ...] = ()  # indices into Program.clauses with head k_fires(index, ...)
+
+
+@dataclass
+class Program:
+    checked: Checked
+    clauses: list[CClause] = field(default_factory=list)
+    candidates: list[Candidate] = field(default_factory=list)
+    monitor_ids: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def fields(self) -> list[str]:
+        return self.checked.fields
+
+    def asp(self, annotate: bool = True) -> str:
+        out = []
+        last = None
+        for c in self.clauses:
+            if annotate and c.key != last:
+                where = f"  {c.span}" if c.span.line else ""
+                out.append(f"% {c.key}{where}")
+                last = c.key
+            out.append(c.asp())
+        return "\n".join(out) + "\n"
+
+
+# ------------------------------------------------------------------ ASP text
+
+
+def asp_term(t: ir.Term) -> str:
+    if isinstance(t, ir.Var):
+        return t.name
+    if isinstance(t, ir.Int):
+        return str(t.value) if t.value >= 0 else f"({t.value})"
+    if isinstance(t, ir.Str):
+        return ir.quote(t.value)
+    if isinstance(t, ir.Const):
+        return t.name
+    if isinstance(t, ir.Func):
+        return f"{t.name}({','.join(asp_term(a) for a in t.args)})"
+    if isinstance(t, ir.BinOp):
+        return f"({asp_term(t.left)}{t.op}{asp_term(t.right)})"
+    if isinstance(t, ir.Neg):
+        return f"-({asp_term(t.term)})"
+    if isinstance(t, ir.Aggregate):
+        elems = ",".join(asp_term(x) for x in t.terms)
+        body = ",".join(asp_lit(l) for l in t.body)
+        return f"#{t.fn}{{{elems}:{body}}}"
+    raise TypeError(t)
+
+
+def asp_atom(a: ir.Atom) -> str:
+    if not a.args:
+        return a.pred
+    return f"{a.pred}({','.join(asp_term(x) for x in a.args)})"
+
+
+def asp_lit(l: ir.Literal) -> str:
+    if isinstance(l, ir.AtomLit):
+        inner = asp_atom(l.atom)
+        if l.prev:
+            inner = f"prev({inner})"
+        return f"not {inner}" if l.negated else inner
+    if isinstance(l, ir.Cmp):
+        return f"{asp_term(l.left)}{l.op}{asp_term(l.right)}"
+    return "#true"
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def args_term(args: tuple[ir.Term, ...]) -> ir.Term:
+    return ir.Func("k_args", tuple(args)) if args else NONE
+
+
+def action_term(a: ir.Action) -> ir.Term:
+    return ir.Func(a.name, a.args) if a.args else ir.Const(a.name)
+
+
+def _lit(pred: str, *args: ir.Term, negated: bool = False) -> ir.AtomLit:
+    return ir.AtomLit(ir.Atom(pred, tuple(args)), negated=negated)
+
+
+class Compiler:
+    def __init__(self, checked: Checked):
+        self.c = checked
+        self.prog = Program(checked)
+        self.thr = {("const", n): ir.Int(v) for n, v in checked.thresholds.items()}
+        self.order = {e.key: i for i, e in enumerate(checked.kb.entries)}
+        self.rule_cands: dict[str, list[int]] = {}
+
+    def add(self, head: ir.Atom, body, key: str, span: Span, role: str) -> int:
+        head = ir.substitute_atom(head, self.thr)
+        body = tuple(l for l in ir.substitute_body(tuple(body), self.thr) if not isinstance(l, ir.TrueLit))
+        self.prog.clauses.append(CClause(head, body, key, span, role))
+        return len(self.prog.clauses) - 1
+
+    def inline_action(self, action: ir.Action, tag: str) -> tuple[list[ir.Literal], ir.Term, str | None, str]:
+        """Operator preconditions (renamed apart) and skill arguments for an action."""
+        op = self.c.operators.get(action.name)
+        if op is None:
+            return [], args_term(action.args), None, action.name
+        sub: dict = {p.var: a for p, a in zip(op.params, action.args)}
+        local = {v.name for lit in op.pre for v in _lit_vars(lit)} - set(sub)
+        for v in sorted(local):
+            sub[v] = ir.Var(f"K{tag}_{v}")
+        pre = list(ir.substitute_body(op.pre, sub))
+        skill_args = tuple(ir.substitute(a, sub) for a in op.skill_args)
+        return pre, args_term(skill_args), op.name, op.skill
+
+    def candidate(self, entry, name: str, kind: str, priority: int, action: ir.Action, bodies: list[list[ir.Literal]], span: Span, order_key: str) -> int:
+        index = len(self.prog.candidates)
+        pre, skill_args, op, skill = self.inline_action(action, str(index))
+        head = ir.Atom("k_fires", (ir.Int(index), action_term(action), skill_args))
+        clause_ids = tuple(self.add(head, body + pre, entry.key, span, "fires") for body in bodies)
+        self.prog.candidates.append(
+            Candidate(index, entry.key, name, kind, priority, self.order[order_key], action, op, skill, span, clause_ids)
+        )
+        return index
+
+    def run(self) -> Program:
+        c = self.c
+        for e in c.kb.entries:
+            if isinstance(e, ir.Relation):
+                for cl in e.clauses:
+                    self.add(cl.head, cl.body, e.key, cl.span, "relation")
+        # rules (gated by task steps when a step names them)
+        for r in c.rules.values():
+            gates = c.gated.get(r.name)
+            bodies = [list(r.guard) + [_lit("k_on", ir.Const(t), ir.Const(s))] for t, s in gates] if gates else [list(r.guard)]
+            self.rule_cands[r.name] = [self.candidate(r, r.name, "rule", r.priority, r.action, bodies, r.span, r.key)]
+        # monitors
+        for i, (name, m) in enumerate(c.monitors.items()):
+            self.prog.monitor_ids[name] = i
+            self.add(ir.Atom("k_trig", (ir.Int(i),)), m.trigger, m.key, m.span, "trigger")
+            for pname in m.protect:
+                target = c.rules.get(pname) or c.recoveries.get(pname)
+                for cand in self.rule_cands.get(pname, []):
+                    self.add(
+                        ir.Atom("k_supp", (ir.Int(i),)),
+                        [_lit("k_fires", ir.Int(cand), ir.Var("_"), ir.Var("_"))],
+                        m.key,
+                        m.span,
+                        "suppress",
+                    )
+                del target
+        for rec in c.recoveries.values():
+            mid = self.prog.monitor_ids[rec.monitor]
+            body = [_lit("k_trig", ir.Int(mid))] + list(rec.guard)
+            self.rule_cands[rec.name] = [self.candidate(rec, rec.name, "recovery", rec.priority, rec.action, [body], rec.span, rec.key)]
+        for name, m in c.monitors.items():
+            mid = self.prog.monitor_ids[name]
+            gate = [_lit("k_supp", ir.Int(mid), negated=True)]
+            if m.recover_action is not None:
+                body = [_lit("k_trig", ir.Int(mid))] + list(m.trigger) + gate
+                self.candidate(m, name, "monitor", m.effective_priority, m.recover_action, [body], m.span, m.key)
+            else:
+                target = m.recover_rule
+                for cand in self.rule_cands.get(target, []):  # type: ignore[arg-type]
+                    src = self.prog.candidates[cand]
+                    index = len(self.prog.candidates)
+                    head = ir.Atom("k_fires", (ir.Int(index), ir.Var("A"), ir.Var("S")))
+                    body = [_lit("k_trig", ir.Int(mid)), _lit("k_fires", ir.Int(cand), ir.Var("A"), ir.Var("S"))] + gate
+                    cid = self.add(head, body, m.key, m.span, "fires")
+                    self.prog.candidates.append(
+                        Candidate(index, m.key, name, "monitor", m.effective_priority, self.order[m.key], src.action, src.operator, src.skill, m.span, (cid,))
+                    )
+        # tasks
+        for t in c.tasks.values():
+            tn = ir.Const(t.name)
+            params = tuple(ir.Var(p.var) for p in t.params)
+            targs = args_term(params)
+            active = _lit("k_task", tn, targs)
+            self.add(ir.Atom("k_task", (tn, targs)), t.when, t.key, t.span, "task")
+            self.add(ir.Atom("k_tdone", (tn, targs)), [active] + list(t.done), t.key, t.span, "done")
+            for s in t.steps:
+                if s.until:
+                    self.add(ir.Atom("k_sdone", (tn, ir.Const(s.name), targs)), [active] + list(s.until), t.key, s.span, "stepdone")
+            for k, s in enumerate(t.steps):
+                body = [active, _lit("k_tdone", tn, targs, negated=True)]
+                body += [_lit("k_sdone", tn, ir.Const(p.name), targs) for p in t.steps[:k]]
+                body.append(_lit("k_sdone", tn, ir.Const(s.name), targs, negated=True))
+                self.add(ir.Atom("k_cur", (tn, ir.Const(s.name), targs)), body, t.key, s.span, "current")
+                self.add(
+                    ir.Atom("k_on", (tn, ir.Const(s.name))),
+                    [_lit("k_cur", tn, ir.Const(s.name), ir.Var("_"))],
+                    t.key,
+                    s.span,
+                    "on",
+                )
+                if s.action is not None:
+                    body = [_lit("k_cur", tn, ir.Const(s.name), targs)]
+                    self.candidate(t, f"{t.name}.{s.name}", "step", t.effective_priority, s.action, [body], s.span, t.key)
+        return self.prog
+
+
+def _lit_vars(l: ir.Literal):
+    if isinstance(l, ir.AtomLit):
+        yield from ir.term_vars_many(l.atom.args)
+    elif isinstance(l, ir.Cmp):
+        for side in (l.left, l.right):
+            if isinstance(side, ir.Aggregate):
+                yield from ir.term_vars_many(side.terms)
+                for b in side.body:
+                    yield from _lit_vars(b)
+            else:
+                yield from ir.term_vars(side)
+
+
+def compile_kb(checked: Checked) -> Program:
+    return Compiler(checked).run()

@@ -1,0 +1,476 @@
+"""The executor: ``Engine(kb).decide(state) -> Decision(action, rule_key, trace)``.
+
+One call per state. The compiled program is parsed into clingo's AST once; each
+decision grounds it together with the state facts in a fresh ``clingo.Control``
+(stratified programs are fully evaluated by the grounder, so solving is trivial),
+reads the candidate actions ``k_fires/3`` and picks the winner in Python:
+priority (higher first), then declaration order, then action arguments (clingo's
+symbol order), then skill arguments. The proof tree is built for the winner only.
+
+Decisions are cached on the exact frozen state (raw facts + previous-step fields),
+so a repeated symbolic state costs a dictionary lookup.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import clingo
+import clingo.ast
+
+from . import ir
+from .checker import Checked, check
+from .compiler import Candidate, Program, compile_kb
+from .domain import PrimitiveCall
+from .errors import EngineError, StateError
+from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom
+from .syntax import kb_from_modules, load_modules
+
+IDENT_RE = re.compile(r"[a-z_][A-Za-z0-9_']*\Z")
+CACHE_SIZE = 4096
+
+
+# ------------------------------------------------------------------ values
+
+
+def value_to_asp(v: Any) -> str:
+    if isinstance(v, bool):
+        raise StateError(f"booleans are not fact arguments: {v!r}")
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return v if IDENT_RE.match(v) and not v.startswith("k_") else ir.quote(v)
+    if isinstance(v, (list, tuple)) and v and isinstance(v[0], str):
+        return f"{v[0]}({','.join(value_to_asp(x) for x in v[1:])})"
+    raise StateError(f"unsupported fact argument {v!r} (use int, str or [name, args...])")
+
+
+def symbol_to_value(s: clingo.Symbol) -> Any:
+    if s.type == clingo.SymbolType.Number:
+        return s.number
+    if s.type == clingo.SymbolType.String:
+        return s.string
+    if s.type == clingo.SymbolType.Function and not s.arguments and s.name:
+        return s.name
+    return str(s)
+
+
+def fact_to_asp(fact: tuple) -> str:
+    if not fact or not isinstance(fact[0], str) or not IDENT_RE.match(fact[0]):
+        raise StateError(f"a fact is [predicate, args...] with a lowercase predicate name, got {list(fact)!r}")
+    if len(fact) == 1:
+        return fact[0]
+    return f"{fact[0]}({','.join(value_to_asp(v) for v in fact[1:])})"
+
+
+def value_to_symbol(v: Any) -> clingo.Symbol:
+    if isinstance(v, int):
+        return clingo.Number(v)
+    if isinstance(v, str):
+        return clingo.Function(v) if IDENT_RE.match(v) and not v.startswith("k_") else clingo.String(v)
+    return clingo.Function(v[0], [value_to_symbol(x) for x in v[1:]])
+
+
+def fact_to_symbol(fact: tuple) -> clingo.Symbol:
+    return clingo.Function(fact[0], [value_to_symbol(v) for v in fact[1:]])
+
+
+def symbol_to_fact(s: clingo.Symbol) -> tuple:
+    return (s.name, *(symbol_to_value(a) if a.type != clingo.SymbolType.Function or not a.arguments else _compound(a) for a in s.arguments))
+
+
+def _compound(s: clingo.Symbol):
+    return [s.name, *(symbol_to_value(a) if a.type != clingo.SymbolType.Function or not a.arguments else _compound(a) for a in s.arguments)]
+
+
+def _freeze(v):
+    return tuple(_freeze(x) for x in v) if isinstance(v, (list, tuple)) else v
+
+
+# ------------------------------------------------------------------ state
+
+
+@dataclass(frozen=True)
+class State:
+    """Facts given to one decision: S0 raw facts and the previous step's L0 fields."""
+
+    facts: tuple[tuple, ...] = ()
+    prev: tuple[tuple, ...] = ()
+
+    @staticmethod
+    def of(facts: Iterable[tuple] = (), prev: Iterable[tuple] = ()) -> "State":
+        key = lambda f: tuple((type(x).__name__, str(x)) for x in f)  # noqa: E731
+        return State(
+            tuple(sorted({_freeze(f) for f in facts}, key=key)),
+            tuple(sorted({_freeze(f) for f in prev}, key=key)),
+        )
+
+    def to_json(self) -> dict:
+        return {"facts": [list(f) for f in self.facts], "prev": [list(f) for f in self.prev]}
+
+
+def load_state(path: str | Path) -> State:
+    """Read a state file: JSON ``{"facts": [[pred, args...]], "prev": [...]}`` or ASP facts."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise StateError(f"cannot read state file {path}: {e.strerror}") from None
+    if p.suffix == ".json" or text.lstrip().startswith("{"):
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise StateError(f"{path}:{e.lineno}:{e.colno}: invalid JSON: {e.msg}") from None
+        if not isinstance(data, dict) or not isinstance(data.get("facts", []), list):
+            raise StateError(f'{path}: a JSON state is an object {{"facts": [[pred, args...], ...], "prev": [...]}}')
+        for name in ("facts", "prev"):
+            for f in data.get(name, []):
+                if not isinstance(f, list) or not f or not isinstance(f[0], str):
+                    raise StateError(f"{path}: every entry of {name!r} is [predicate, args...], got {f!r}")
+        return State.of([tuple(f) for f in data.get("facts", [])], [tuple(f) for f in data.get("prev", [])])
+    return parse_asp_state(text, str(path))
+
+
+def parse_asp_state(text: str, name: str = "<state>") -> State:
+    facts, prev = [], []
+    symbols: list[clingo.Symbol] = []
+    try:
+        ctl = clingo.Control(["--warn=none"], logger=lambda c, m: None)
+        ctl.add("base", [], text)
+        ctl.ground([("base", [])])
+        for a in ctl.symbolic_atoms:
+            if not a.is_fact:
+                raise StateError(f"{name}: a state holds facts only; {a.symbol} is not a fact")
+            symbols.append(a.symbol)
+    except RuntimeError as e:
+        raise StateError(f"{name}: not valid ASP facts ({e})") from None
+    for s in sorted(symbols):
+        if s.name == "prev" and len(s.arguments) == 1:
+            prev.append(symbol_to_fact(s.arguments[0]))
+        else:
+            facts.append(symbol_to_fact(s))
+    return State.of(facts, prev)
+
+
+# ------------------------------------------------------------------ decisions
+
+
+@dataclass(frozen=True)
+class Decision:
+    status: str  # "action" | "none" | "done"
+    action: str | None = None
+    rule_key: str | None = None
+    rule: str | None = None
+    priority: int | None = None
+    operator: str | None = None
+    skill: str | None = None
+    calls: tuple[PrimitiveCall, ...] = ()
+    effects: tuple[str, ...] = ()
+    trace: ProofNode | None = None
+    why_not: tuple[WhyNot, ...] = ()
+    fired: tuple[tuple[str, str, int], ...] = ()
+    fields: tuple[tuple, ...] = ()
+    action_fact: tuple | None = None
+
+    def to_dict(self) -> dict:
+        return {
+            "status": self.status,
+            "action": self.action,
+            "rule": self.rule,
+            "rule_key": self.rule_key,
+            "priority": self.priority,
+            "operator": self.operator,
+            "skill": self.skill,
+            "calls": [{"primitive": c.name, "args": list(c.args)} for c in self.calls],
+            "effects": list(self.effects),
+            "trace": self.trace.to_dict() if self.trace else None,
+            "why_not": [w.to_dict() for w in self.why_not],
+            "fired": [{"key": k, "action": a, "priority": p} for k, a, p in self.fired],
+        }
+
+    def render(self) -> str:
+        out = []
+        if self.status == "action":
+            out.append(f"action: {self.action}")
+            out.append(f"rule:   {self.rule_key} (priority {self.priority})")
+            if self.calls:
+                out.append("skill:  " + "; ".join(f"{self.skill} -> {c.render()}" for c in self.calls))
+            if self.effects:
+                out.append("expect: " + ", ".join(self.effects))
+        elif self.status == "done":
+            out.append("done: every active task schema reached its terminal condition")
+        else:
+            out.append("no action: no rule applies to this state")
+        if self.trace:
+            out.append("")
+            out.append("proof:")
+            out.append(self.trace.render())
+        if self.why_not:
+            out.append("")
+            out.append("why not (higher-priority candidates that did not fire):" if self.status == "action" else "why not:")
+            for w in self.why_not:
+                out.append(f"  {w.key} (priority {w.priority}): {w.reason} `{w.literal}`  [{w.literal_key}]")
+        return "\n".join(out)
+
+
+def trace_within_kb(decision: Decision, kb: ir.KB) -> list[str]:
+    """``Trace(a) ⊆ K``: every trace node names an entry of the KB (or the built-in ``did`` field).
+
+    Returns the offending node texts (empty when the trace is contained in the KB)."""
+    keys = set(kb.keys()) | {"L0.field.did"}
+    bad = []
+    if decision.trace is not None:
+        for node in decision.trace.walk():
+            if node.key not in keys:
+                bad.append(f"{node.text} [{node.key}]")
+    for w in decision.why_not:
+        if w.key not in keys:
+            bad.append(f"why-not {w.name} [{w.key}]")
+    return bad
+
+
+# ------------------------------------------------------------------ engine
+
+
+class Engine:
+    """Compiled KB ready to decide. Construct with :meth:`from_file` or from a KB object."""
+
+    def __init__(self, kb: ir.KB | Checked, *, cache_size: int = CACHE_SIZE):
+        self.checked = kb if isinstance(kb, Checked) else check(kb)
+        self.kb = self.checked.kb
+        self.program: Program = compile_kb(self.checked)
+        self.asp = self.program.asp(annotate=False)
+        self._stms: list = []
+        try:
+            clingo.ast.parse_string(self.asp, self._stms.append)
+        except RuntimeError as e:  # pragma: no cover - the checker should prevent this
+            raise EngineError(f"clingo rejected the compiled program: {e}") from None
+        self.candidates = {c.index: c for c in self.program.candidates}
+        self.field_names = set(self.checked.fields)
+        sigs = self.checked.signatures
+        self.fact_keys = {n: s.key for n, s in sigs.items() if s.kind == "raw"}
+        self.field_keys = {n: s.key for n, s in sigs.items() if s.kind in ("field", "builtin")}
+        self.derived_keys = {n: s.key for n, s in sigs.items()}
+        self.cache: OrderedDict = OrderedDict()
+        self.cache_size = cache_size
+        self.stats = {"decisions": 0, "cache_hits": 0, "solves": 0}
+
+    @classmethod
+    def from_file(cls, path: str | Path, **kw) -> "Engine":
+        return cls(kb_from_modules(load_modules(path)), **kw)
+
+    # -------------------------------------------------------- state checks
+    def validate(self, state: State) -> None:
+        sigs = self.checked.signatures
+        for f in state.facts:
+            self._validate_fact(f, sigs, ("raw",), "state fact")
+        for f in state.prev:
+            self._validate_fact(f, sigs, ("field", "builtin"), "previous-step fact")
+
+    def _validate_fact(self, f: tuple, sigs, kinds, what: str) -> None:
+        if not f or not isinstance(f[0], str):
+            raise StateError(f"{what} {list(f)!r}: expected [predicate, args...]")
+        sig = sigs.get(f[0])
+        if sig is None or sig.kind not in kinds:
+            allowed = sorted(n for n, s in sigs.items() if s.kind in kinds)
+            raise StateError(
+                f"{what} {fact_to_asp(f)}: {f[0]} is not a declared "
+                f"{'S0 raw fact' if 'raw' in kinds else 'L0 field'} (known: {', '.join(allowed) or 'none'})"
+            )
+        if len(sig.types) != len(f) - 1:
+            raise StateError(f"{what} {fact_to_asp(f)}: {f[0]} takes {len(sig.types)} argument(s), given {len(f) - 1}")
+        for v, t in zip(f[1:], sig.types):
+            if t == "int" and not (isinstance(v, int) and not isinstance(v, bool)):
+                raise StateError(f"{what} {fact_to_asp(f)}: argument {v!r} must be an int ({sig.key})")
+            if t not in ("int", "any", "str") and isinstance(v, int):
+                raise StateError(f"{what} {fact_to_asp(f)}: argument {v!r} must be a {t} symbol, not an int ({sig.key})")
+
+    # -------------------------------------------------------- solving
+    def _solve(self, facts_text: str) -> list[clingo.Symbol]:
+        ctl = clingo.Control(["--warn=none"], logger=lambda c, m: None)
+        with clingo.ast.ProgramBuilder(ctl) as b:
+            for s in self._stms:
+                b.add(s)
+        ctl.add("base", [], facts_text)
+        ctl.ground([("base", [])])
+        out: list[clingo.Symbol] = []
+        with ctl.solve(yield_=True) as h:
+            for m in h:
+                out = list(m.symbols(atoms=True))
+                break
+            else:
+                raise EngineError("the compiled program has no answer set (this is a compiler bug)")
+        self.stats["solves"] += 1
+        return out
+
+    def decide(self, state: State, *, why_not: bool = False, validate: bool = True) -> Decision:
+        self.stats["decisions"] += 1
+        key = (state.facts, state.prev, why_not)
+        hit = self.cache.get(key)
+        if hit is not None:
+            self.cache.move_to_end(key)
+            self.stats["cache_hits"] += 1
+            return hit
+        if validate:
+            self.validate(state)
+        lines = [fact_to_asp(f) + "." for f in state.facts]
+        lines += [f"prev({fact_to_asp(f)})." for f in state.prev]
+        symbols = self._solve("\n".join(lines))
+        fact_syms = {fact_to_symbol(f) for f in state.facts}
+        fact_syms |= {clingo.Function("prev", [fact_to_symbol(f)]) for f in state.prev}
+        decision = self._decide_from(symbols, fact_syms, why_not)
+        self.cache[key] = decision
+        if len(self.cache) > self.cache_size:
+            self.cache.popitem(last=False)
+        return decision
+
+    def _decide_from(self, symbols: list[clingo.Symbol], fact_symbols: set[clingo.Symbol], why_not: bool) -> Decision:
+        facts = set()
+        fired: list[tuple[Candidate, clingo.Symbol, clingo.Symbol, clingo.Symbol]] = []
+        fields = []
+        tasks, tdone = set(), set()
+        for s in symbols:
+            if s.name == "k_fires" and len(s.arguments) == 3:
+                fired.append((self.candidates[s.arguments[0].number], s.arguments[1], s.arguments[2], s))
+            elif s.name in self.field_names and s.name != "did":
+                fields.append(symbol_to_fact(s))
+            elif s.name == "k_task":
+                tasks.add((s.arguments[0], s.arguments[1]))
+            elif s.name == "k_tdone":
+                tdone.add((s.arguments[0], s.arguments[1]))
+        facts = fact_symbols
+        model = Model(symbols, facts)
+        fired.sort(key=lambda x: (-x[0].priority, x[0].order, x[0].index, x[1], x[2]))
+        fired_view = tuple((c.key, str(a), c.priority) for c, a, _s, _f in fired)
+        prover = Prover(self.program.clauses, model, self.fact_keys, self.field_keys, self.derived_keys)
+        if tasks and tasks <= tdone and not fired:
+            status = "done"
+        else:
+            status = "action" if fired else ("done" if tasks and tasks <= tdone else "none")
+        if status != "action":
+            wn = self._why_not(model, None, prover) if True else ()
+            return Decision(status, why_not=wn, fired=fired_view, fields=tuple(sorted(fields, key=str)))
+        cand, action, skill_args, atom = fired[0]
+        clause = None
+        proof = None
+        sub = {}
+        for ci in cand.clauses:
+            c = self.program.clauses[ci]
+            found = prover.best_with(c, atom)
+            if found is not None:
+                proof, sub = found
+                clause = c
+                break
+        if proof is None or clause is None:  # pragma: no cover - every fired atom has a support
+            raise EngineError(f"no support found for {atom}")
+        root = ProofNode(str(action), cand.key, "action", proof.children, proof.where)
+        calls = self._bind_skill(cand, skill_args)
+        effects = self._effects(cand, sub)
+        action_fact = symbol_to_fact(clingo.Function("did", [action]))
+        wn = self._why_not(model, cand, prover) if why_not else ()
+        fields.append(action_fact)
+        return Decision(
+            "action",
+            action=str(action),
+            rule_key=cand.key,
+            rule=cand.name,
+            priority=cand.priority,
+            operator=cand.operator,
+            skill=cand.skill,
+            calls=calls,
+            effects=effects,
+            trace=root,
+            why_not=wn,
+            fired=fired_view,
+            fields=tuple(sorted(fields, key=str)),
+            action_fact=action_fact,
+        )
+
+    def _bind_skill(self, cand: Candidate, skill_args: clingo.Symbol) -> tuple[PrimitiveCall, ...]:
+        skill = self.checked.skills[cand.skill]
+        values = [symbol_to_value(a) for a in skill_args.arguments] if skill_args.name == "k_args" else []
+        env = {p.var: v for p, v in zip(skill.params, values)}
+        calls = []
+        for call in skill.calls:
+            args = []
+            for a in call.args:
+                if isinstance(a, ir.Str):
+                    args.append(re.sub(r"\{([A-Za-z_][A-Za-z0-9_]*)\}", lambda m: str(env.get(m.group(1), m.group(0))), a.value))
+                elif isinstance(a, ir.Var):
+                    args.append(env[a.name])
+                elif isinstance(a, ir.Int):
+                    args.append(a.value)
+                elif isinstance(a, ir.Const):
+                    args.append(a.name)
+                else:
+                    v = evaluate(a, {k: clingo.parse_term(value_to_asp(x)) for k, x in env.items()})
+                    args.append(symbol_to_value(v) if v is not None else a.dsl())
+            calls.append(PrimitiveCall(call.name, tuple(args)))
+        return tuple(calls)
+
+    def _effects(self, cand: Candidate, sub) -> tuple[str, ...]:
+        op = self.checked.operators.get(cand.operator) if cand.operator else None
+        if op is None or not op.eff:
+            return ()
+        # effects are stated over the operator's parameters: bind them from the action
+        act_sub = {}
+        for p, a in zip(op.params, cand.action.args):
+            v = evaluate(a, sub)
+            if v is not None:
+                act_sub[p.var] = v
+        out = []
+        for lit in op.eff:
+            if isinstance(lit, ir.AtomLit):
+                g = ground_atom(lit.atom, act_sub)
+                out.append(("not " if lit.negated else "") + (str(g) if g is not None else lit.atom.dsl()))
+        return tuple(out)
+
+    def _why_not(self, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
+        out = []
+        fired_ids = {int(s.arguments[0].number) for s in model.lookup("k_fires", 3)}
+        for cand in self.program.candidates:
+            if winner is not None and not (-cand.priority, cand.order) < (-winner.priority, winner.order):
+                continue
+            if cand.index in fired_ids:
+                continue
+            reasons = []
+            for ci in cand.clauses:
+                clause = self.program.clauses[ci]
+                lit = blocking_literal(clause, model)
+                if lit is not None:
+                    reasons.append(lit)
+            if not reasons:
+                continue
+            lit = reasons[0]
+            text, lkey, reason = self._explain(lit, cand)
+            out.append(WhyNot(cand.key, cand.name, cand.priority, text, lkey, reason))
+        out.sort(key=lambda w: (-w.priority, w.key))
+        return tuple(out)
+
+    def _explain(self, lit: ir.Literal, cand: Candidate) -> tuple[str, str, str]:
+        if isinstance(lit, ir.AtomLit):
+            pred = lit.atom.pred
+            if pred == "k_on":
+                return (f"step {lit.atom.args[1].dsl()} of task {lit.atom.args[0].dsl()}", f"L7.task.{lit.atom.args[0].dsl()}", "its task step is not current")
+            if pred == "k_trig":
+                return ("monitor trigger", cand.key, "its monitor is not triggered")
+            if pred == "k_supp":
+                return ("protected rule fired", cand.key, "suppressed by its protected scope")
+            if pred == "k_cur":
+                return (f"step {lit.atom.args[1].dsl()}", cand.key, "its task step is not current")
+            if pred == "k_fires":
+                return ("recovery target", cand.key, "its recovery target rule does not fire")
+            key = self.derived_keys.get(pred, cand.key)
+            if lit.prev:
+                key = self.field_keys.get(pred, key)
+            op = self.checked.operators.get(cand.operator) if cand.operator else None
+            in_pre = op is not None and any(isinstance(p, ir.AtomLit) and p.atom.pred == pred and p.negated == lit.negated for p in op.pre)
+            where = f"precondition of operator {op.name}" if in_pre and op is not None else "guard"
+            reason = f"{where}: no matching atom" if not lit.negated else f"{where}: the atom holds"
+            return (lit.dsl(), key, reason)
+        return (lit.dsl(), cand.key, "comparison fails")

@@ -1,0 +1,470 @@
+"""Proof trees and why-not explanations, built in Python from a solved model.
+
+clingo gives the set of true atoms; this module walks the compiled clauses
+(:class:`kintsugi.compiler.CClause`) over that set to find, for the winning action
+only, a support of minimum height for every derived atom (iterative deepening, so a
+recursive predicate never yields a cyclic "proof"), and for the rules that did not
+fire, the first body literal that blocked them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Iterator
+
+import clingo
+
+from . import ir
+from .compiler import CClause, asp_lit
+
+Sub = dict[str, clingo.Symbol]
+JOIN_LIMIT = 20000
+
+
+@dataclass(frozen=True)
+class ProofNode:
+    """One node of a proof: an atom or literal and the KB entry that justifies it."""
+
+    text: str
+    key: str
+    kind: str  # action | derived | fact | prev | absent | compare | builtin
+    children: tuple["ProofNode", ...] = ()
+    where: str = ""
+
+    def to_dict(self) -> dict:
+        d = {"atom": self.text, "key": self.key, "kind": self.kind}
+        if self.where:
+            d["where"] = self.where
+        if self.children:
+            d["children"] = [c.to_dict() for c in self.children]
+        return d
+
+    def label(self) -> str:
+        tag = {"fact": "state", "prev": "previous step", "absent": "absent", "compare": "holds"}.get(self.kind)
+        return f"{self.text}  [{self.key}{', ' + tag if tag else ''}]"
+
+    def render(self) -> str:
+        lines = [self.label()]
+        self._render_children(lines, "")
+        return "\n".join(lines)
+
+    def _render_children(self, lines: list[str], prefix: str) -> None:
+        for i, c in enumerate(self.children):
+            last = i == len(self.children) - 1
+            lines.append(prefix + ("└── " if last else "├── ") + c.label())
+            c._render_children(lines, prefix + ("    " if last else "│   "))
+
+    def walk(self) -> Iterator["ProofNode"]:
+        yield self
+        for c in self.children:
+            yield from c.walk()
+
+
+# ------------------------------------------------------------------ model index
+
+
+class Model:
+    """True atoms of one answer set, indexed by predicate and arity."""
+
+    def __init__(self, symbols: Iterable[clingo.Symbol], facts: set[clingo.Symbol]):
+        self.atoms: dict[tuple[str, int], list[clingo.Symbol]] = {}
+        self.true: set[clingo.Symbol] = set()
+        self.facts = facts
+        for s in symbols:
+            self.true.add(s)
+            if s.name == "prev" and len(s.arguments) == 1 and s.arguments[0].type == clingo.SymbolType.Function:
+                inner = s.arguments[0]
+                self.atoms.setdefault(("prev:" + inner.name, len(inner.arguments)), []).append(inner)
+            self.atoms.setdefault((s.name, len(s.arguments)), []).append(s)
+        for v in self.atoms.values():
+            v.sort()
+
+    def lookup(self, pred: str, arity: int, prev: bool = False) -> list[clingo.Symbol]:
+        return self.atoms.get((("prev:" if prev else "") + pred, arity), [])
+
+
+# ------------------------------------------------------------------ terms
+
+
+def const_symbol(t: ir.Term) -> clingo.Symbol | None:
+    if isinstance(t, ir.Int):
+        return clingo.Number(t.value)
+    if isinstance(t, ir.Const):
+        return clingo.Function(t.name)
+    if isinstance(t, ir.Str):
+        return clingo.String(t.value)
+    return None
+
+
+def evaluate(t: ir.Term, sub: Sub) -> clingo.Symbol | None:
+    """Value of a term under a substitution, or None when unbound or undefined."""
+    if isinstance(t, ir.Var):
+        return None if t.anonymous else sub.get(t.name)
+    c = const_symbol(t)
+    if c is not None:
+        return c
+    if isinstance(t, ir.Func):
+        args = [evaluate(a, sub) for a in t.args]
+        if any(a is None for a in args):
+            return None
+        return clingo.Function(t.name, args)  # type: ignore[arg-type]
+    if isinstance(t, (ir.BinOp, ir.Neg)):
+        if isinstance(t, ir.Neg):
+            v = evaluate(t.term, sub)
+            return clingo.Number(-v.number) if v is not None and v.type == clingo.SymbolType.Number else None
+        a, b = evaluate(t.left, sub), evaluate(t.right, sub)
+        if a is None or b is None or a.type != clingo.SymbolType.Number or b.type != clingo.SymbolType.Number:
+            return None
+        x, y = a.number, b.number
+        if t.op == "+":
+            return clingo.Number(x + y)
+        if t.op == "-":
+            return clingo.Number(x - y)
+        if t.op == "*":
+            return clingo.Number(x * y)
+        if y == 0:
+            return None
+        q = abs(x) // abs(y) * (1 if (x >= 0) == (y >= 0) else -1)  # clingo truncates toward zero
+        return clingo.Number(q if t.op == "/" else x - q * y)
+    return None
+
+
+def unify(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
+    if isinstance(t, ir.Var):
+        if t.anonymous:
+            return sub
+        have = sub.get(t.name)
+        if have is None:
+            out = dict(sub)
+            out[t.name] = s
+            return out
+        return sub if have == s else None
+    if isinstance(t, ir.Func):
+        if s.type != clingo.SymbolType.Function or s.name != t.name or len(s.arguments) != len(t.args):
+            return None
+        for a, b in zip(t.args, s.arguments):
+            sub = unify(a, b, sub)  # type: ignore[assignment]
+            if sub is None:
+                return None
+        return sub
+    v = evaluate(t, sub)
+    return sub if v is not None and v == s else None
+
+
+def unify_args(args: tuple[ir.Term, ...], syms, sub: Sub) -> Sub | None:
+    for a, s in zip(args, syms):
+        sub = unify(a, s, sub)  # type: ignore[assignment]
+        if sub is None:
+            return None
+    return sub
+
+
+def ground_atom(a: ir.Atom, sub: Sub) -> clingo.Symbol | None:
+    args = [evaluate(x, sub) for x in a.args]
+    if any(x is None for x in args):
+        return None
+    return clingo.Function(a.pred, args)  # type: ignore[arg-type]
+
+
+def _vars(l: ir.Literal) -> set[str]:
+    out: set[str] = set()
+    if isinstance(l, ir.AtomLit):
+        out = {v.name for v in ir.term_vars_many(l.atom.args)}
+    elif isinstance(l, ir.Cmp):
+        for side in (l.left, l.right):
+            if not isinstance(side, ir.Aggregate):
+                out |= {v.name for v in ir.term_vars(side)}
+    return out
+
+
+def _agg_outer_vars(agg: ir.Aggregate, bound: set[str]) -> set[str]:
+    inner: set[str] = {v.name for v in ir.term_vars_many(agg.terms)}
+    for l in agg.body:
+        inner |= _vars(l)
+    return inner & bound
+
+
+# ------------------------------------------------------------------ joins
+
+
+def _compare(op: str, a: clingo.Symbol, b: clingo.Symbol) -> bool:
+    if op == "=":
+        return a == b
+    if op == "!=":
+        return a != b
+    if op == "<":
+        return a < b
+    if op == "<=":
+        return a <= b
+    if op == ">":
+        return a > b
+    return a >= b
+
+
+def _aggregate(agg: ir.Aggregate, model: Model, sub: Sub) -> clingo.Symbol | None:
+    frontier, _ = join(agg.body, model, sub)
+    tuples = set()
+    for s in frontier:
+        vals = tuple(evaluate(t, s) for t in agg.terms)
+        if all(v is not None for v in vals):
+            tuples.add(vals)
+    if agg.fn == "count":
+        return clingo.Number(len(tuples))
+    nums = [t[0].number for t in tuples if t[0].type == clingo.SymbolType.Number]  # type: ignore[union-attr]
+    if agg.fn == "sum":
+        return clingo.Number(sum(nums))
+    if not nums:
+        return clingo.Supremum if agg.fn == "min" else clingo.Infimum
+    return clingo.Number(min(nums) if agg.fn == "min" else max(nums))
+
+
+def _filter(l: ir.Literal, model: Model, sub: Sub) -> list[Sub]:
+    """Apply a non-generating literal (negation, comparison, assignment) to one substitution."""
+    if isinstance(l, ir.TrueLit):
+        return [sub]
+    if isinstance(l, ir.AtomLit):  # negative
+        g = ground_atom(l.atom, sub)
+        if g is None:
+            return []
+        target = clingo.Function("prev", [g]) if l.prev else g
+        return [] if target in model.true else [sub]
+    assert isinstance(l, ir.Cmp)
+    left = _aggregate(l.left, model, sub) if isinstance(l.left, ir.Aggregate) else evaluate(l.left, sub)
+    right = _aggregate(l.right, model, sub) if isinstance(l.right, ir.Aggregate) else evaluate(l.right, sub)
+    if l.op == "=":
+        if left is None and isinstance(l.left, ir.Var) and right is not None:
+            return [{**sub, l.left.name: right}] if right.type == clingo.SymbolType.Number or not isinstance(l.right, ir.Aggregate) else []
+        if right is None and isinstance(l.right, ir.Var) and left is not None:
+            return [{**sub, l.right.name: left}]
+    if left is None or right is None:
+        return []
+    return [sub] if _compare(l.op, left, right) else []
+
+
+def _ready(l: ir.Literal, bound: set[str]) -> bool:
+    if isinstance(l, ir.Cmp) and l.op == "=":
+        sides = [l.left, l.right]
+        for a, b in (sides, sides[::-1]):
+            if isinstance(a, ir.Var) and not isinstance(b, ir.Aggregate) and {v.name for v in ir.term_vars(b)} <= bound:
+                return True
+            if isinstance(a, ir.Var) and isinstance(b, ir.Aggregate):
+                return True
+    if isinstance(l, ir.Cmp):
+        for side in (l.left, l.right):
+            if isinstance(side, ir.Aggregate):
+                return False  # aggregates wait for every positive literal
+    return _vars(l) <= bound
+
+
+def join(body: tuple[ir.Literal, ...], model: Model, sub: Sub, limit: int = JOIN_LIMIT) -> tuple[list[Sub], ir.Literal | None]:
+    """All substitutions extending ``sub`` that satisfy ``body``, and the literal that
+    emptied the frontier (None when some substitution survives)."""
+    frontier = [sub]
+    bound = set(sub)
+    pending = list(body)
+    positives = [l for l in pending if isinstance(l, ir.AtomLit) and not l.negated]
+    others = [l for l in pending if l not in positives]
+
+    def flush(final: bool) -> ir.Literal | None:
+        nonlocal frontier
+        progress = True
+        while progress:
+            progress = False
+            for l in list(others):
+                if _ready(l, bound) or final:
+                    others.remove(l)
+                    nxt: list[Sub] = []
+                    for s in frontier:
+                        nxt.extend(_filter(l, model, s))
+                    frontier = nxt
+                    if isinstance(l, ir.Cmp) and l.op == "=":
+                        for side in (l.left, l.right):
+                            if isinstance(side, ir.Var) and not side.anonymous:
+                                bound.add(side.name)
+                    if not frontier:
+                        return l
+                    progress = True
+        return None
+
+    blocked = flush(False)
+    if blocked is not None:
+        return [], blocked
+    for l in positives:
+        cands = model.lookup(l.atom.pred, l.atom.arity, l.prev)
+        nxt = []
+        for s in frontier:
+            for sym in cands:
+                r = unify_args(l.atom.args, sym.arguments, s)
+                if r is not None:
+                    nxt.append(r)
+                    if len(nxt) > limit:
+                        break
+        frontier = nxt
+        bound |= _vars(l)
+        if not frontier:
+            return [], l
+        blocked = flush(False)
+        if blocked is not None:
+            return [], blocked
+    blocked = flush(True)
+    if blocked is not None:
+        return [], blocked
+    return frontier, None
+
+
+# ------------------------------------------------------------------ proofs
+
+
+def atom_text(sym: clingo.Symbol) -> str:
+    return str(sym)
+
+
+class Prover:
+    def __init__(self, clauses: list[CClause], model: Model, fact_keys: dict[str, str], field_keys: dict[str, str], pred_keys: dict[str, str] | None = None):
+        self.pred_keys = pred_keys or {}
+        self.by_head: dict[tuple[str, int], list[CClause]] = {}
+        for c in clauses:
+            self.by_head.setdefault((c.head.pred, c.head.arity), []).append(c)
+        self.model = model
+        self.fact_keys = fact_keys  # raw predicate -> S0 key
+        self.field_keys = field_keys  # field predicate -> L0 key
+        self.memo: dict[tuple[clingo.Symbol, int], ProofNode | None] = {}
+
+    def leaf(self, sym: clingo.Symbol) -> ProofNode | None:
+        if sym.name == "prev" and len(sym.arguments) == 1:
+            inner = sym.arguments[0]
+            if sym in self.model.facts:
+                return ProofNode(f"prev {inner}", self.field_keys.get(inner.name, f"L0.field.{inner.name}"), "prev")
+            return None
+        if sym in self.model.facts:
+            return ProofNode(str(sym), self.fact_keys.get(sym.name, f"S0.raw.{sym.name}"), "fact")
+        return None
+
+    def prove(self, sym: clingo.Symbol, depth: int) -> ProofNode | None:
+        leaf = self.leaf(sym)
+        if leaf is not None:
+            return leaf
+        if depth <= 0:
+            return None
+        key = (sym, depth)
+        if key in self.memo:
+            return self.memo[key]
+        self.memo[key] = None
+        result = None
+        for clause in self.by_head.get((sym.name, len(sym.arguments)), []):
+            result = self.prove_with(clause, sym, depth)
+            if result is not None:
+                break
+        self.memo[key] = result
+        return result
+
+    def solutions(self, clause: CClause, sym: clingo.Symbol) -> list[Sub]:
+        seed: Sub = {}
+        for t, s in zip(clause.head.args, sym.arguments):
+            if isinstance(t, (ir.Var, ir.Func)) or const_symbol(t) is not None:
+                r = unify(t, s, seed)
+                if r is None:
+                    return []
+                seed = r
+        frontier, _ = join(clause.body, self.model, seed)
+        return [s for s in frontier if ground_atom(clause.head, s) == sym]
+
+    def prove_with(self, clause: CClause, sym: clingo.Symbol, depth: int) -> ProofNode | None:
+        for sub in self.solutions(clause, sym):
+            kids = self.children(clause, sub, depth - 1)
+            if kids is not None:
+                return ProofNode(str(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else "")
+        return None
+
+    def children(self, clause: CClause, sub: Sub, depth: int) -> list[ProofNode] | None:
+        kids: list[ProofNode] = []
+        for l in clause.body:
+            if isinstance(l, ir.AtomLit) and not l.negated:
+                g = ground_atom(l.atom, sub)
+                if g is None:
+                    return None
+                target = clingo.Function("prev", [g]) if l.prev else g
+                node = self.prove(target, depth)
+                if node is None:
+                    return None
+                kids.append(node)
+            elif isinstance(l, ir.AtomLit):
+                g = ground_atom(l.atom, sub)
+                text = f"not {'prev ' if l.prev else ''}{g if g is not None else l.atom.dsl()}"
+                kids.append(ProofNode(text, self._pred_key(l.atom.pred, l.prev, clause.key), "absent"))
+            elif isinstance(l, ir.Cmp):
+                kids.append(ProofNode(_ground_cmp(l, sub, self.model), clause.key, "compare"))
+        return kids
+
+    def _pred_key(self, pred: str, prev: bool, default: str) -> str:
+        if prev:
+            return self.field_keys.get(pred, default)
+        return self.pred_keys.get(pred) or default
+
+    def best(self, sym: clingo.Symbol, max_depth: int = 64) -> ProofNode | None:
+        """A proof of minimum height (iterative deepening)."""
+        for d in range(1, max_depth + 1):
+            node = self.prove(sym, d)
+            if node is not None:
+                return node
+        return None
+
+    def best_with(self, clause: CClause, sym: clingo.Symbol, max_depth: int = 64) -> tuple[ProofNode, Sub] | None:
+        subs = self.solutions(clause, sym)
+        for d in range(0, max_depth):
+            for sub in subs:
+                kids = self.children(clause, sub, d)
+                if kids is not None:
+                    return ProofNode(str(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else ""), sub
+        return None
+
+
+def _ground_cmp(l: ir.Cmp, sub: Sub, model: Model) -> str:
+    def show(t: ir.Term) -> str:
+        if isinstance(t, ir.Aggregate):
+            v = _aggregate(t, model, sub)
+            return f"{t.dsl()} (={v})"
+        v = evaluate(t, sub)
+        if v is None:
+            return t.dsl()
+        if isinstance(t, (ir.Var, ir.Int, ir.Const, ir.Str)):
+            return str(v)
+        return f"({t.dsl()}={v})"
+
+    return f"{show(l.left)} {l.op} {show(l.right)}"
+
+
+@dataclass(frozen=True)
+class WhyNot:
+    """Why a candidate did not fire: the first body literal that blocked it."""
+
+    key: str
+    name: str
+    priority: int
+    literal: str
+    literal_key: str
+    reason: str
+
+    def to_dict(self) -> dict:
+        return {
+            "key": self.key,
+            "name": self.name,
+            "priority": self.priority,
+            "blocked_by": self.literal,
+            "blocked_by_key": self.literal_key,
+            "reason": self.reason,
+        }
+
+
+def blocking_literal(clause: CClause, model: Model) -> ir.Literal | None:
+    frontier, blocked = join(clause.body, model, {})
+    return blocked if not frontier else None
+
+
+def describe_literal(l: ir.Literal) -> str:
+    if isinstance(l, ir.AtomLit):
+        return l.dsl()
+    return l.dsl()
+
+
+__all__ = ["ProofNode", "Model", "Prover", "WhyNot", "join", "blocking_literal", "asp_lit", "field"]
