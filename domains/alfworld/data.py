@@ -78,9 +78,14 @@ def _ancestors(start: Path) -> list[Path]:
     return [start, *start.parents]
 
 
-def find_data_root(explicit: str | Path | None = None) -> Path:
-    """The folder holding ``json_2.1.1``. Raises :class:`DomainError` naming every place it looked."""
-    tried: list[str] = []
+def find_data_root(explicit: str | Path | None = None, search_from: list[Path] | None = None) -> Path:
+    """The folder holding ``json_2.1.1``. Raises :class:`DomainError` naming every place it looked.
+
+    Order: ``explicit``; ``$ALFWORLD_DATA`` when it holds ``json_2.1.1`` (importing
+    alfworld sets it to ``~/.cache/alfworld`` when unset, so an empty one is not
+    an error by itself); ``shared/data/alfworld`` above the current directory
+    and above this file (or above each of ``search_from``).
+    """
     if explicit is not None:
         root = _as_root(Path(explicit))
         if root is not None:
@@ -89,32 +94,30 @@ def find_data_root(explicit: str | Path | None = None) -> Path:
             f"ALFWorld data folder {explicit} has no {JSON_DIR}/ inside "
             f"(expected {explicit}/{JSON_DIR}/<split>/<task-dir>/<trial>/{GAME_FILE})"
         )
+    tried: list[str] = []
     env = os.environ.get(ENV_VAR)
     if env:
-        root = _as_root(Path(os.path.expandvars(os.path.expanduser(env))))
+        env_path = Path(os.path.expandvars(os.path.expanduser(env)))
+        root = _as_root(env_path)
         if root is not None:
             return root
-        raise DomainError(
-            f"{ENV_VAR}={env} but {env}/{JSON_DIR}/ does not exist; point {ENV_VAR} at the folder "
-            f"that holds {JSON_DIR}/<split>/<task-dir>/<trial>/{GAME_FILE}, or unset it to use shared/data/alfworld"
-        )
-    starts = [Path.cwd(), Path(__file__).parent]
+        tried.append(f"{ENV_VAR}={env}")
+    starts = search_from if search_from is not None else [Path.cwd(), Path(__file__).parent]
     seen: set[Path] = set()
     for start in starts:
-        for anc in _ancestors(start):
+        for anc in _ancestors(Path(start)):
             cand = anc / "shared" / "data" / "alfworld"
             if cand in seen:
                 continue
             seen.add(cand)
-            tried.append(str(cand))
             root = _as_root(cand)
             if root is not None:
                 return root
+    shown = ", ".join(str(c) for c in list(seen)[:4])
+    tried.append(f"shared/data/alfworld above {', '.join(str(s) for s in starts)} ({shown}{', ...' if len(seen) > 4 else ''})")
     raise DomainError(
         f"ALFWorld data not found: set {ENV_VAR} to the folder that holds {JSON_DIR}/ "
-        f"(games at {JSON_DIR}/<split>/<task-dir>/<trial>/{GAME_FILE}); "
-        f"no shared/data/alfworld above the current directory or the package either "
-        f"(looked in {', '.join(tried[:6])}{', ...' if len(tried) > 6 else ''})"
+        f"(games at {JSON_DIR}/<split>/<task-dir>/<trial>/{GAME_FILE}); tried {'; '.join(tried)}"
     )
 
 
