@@ -241,16 +241,20 @@ def build_observation(game: Any, goal: str, seed: int) -> str:
 # --------------------------------------------------------------------------- shared data
 
 
-def find_shared_data(sub: str = "textcraft") -> Path:
-    """The ``shared/data/<sub>`` folder (see the module docstring for the search order)."""
+def find_shared_data(sub: str = "textcraft", starts: list[Path] | None = None) -> Path:
+    """The ``shared/data/<sub>`` folder (see the module docstring for the search order).
+
+    ``$KINTSUGI_SHARED_DATA``, when set, is authoritative: a missing ``<sub>`` there is
+    an error, not a reason to look elsewhere.
+    """
     env = os.environ.get("KINTSUGI_SHARED_DATA")
-    tried: list[str] = []
     if env:
         cand = Path(env).expanduser() / sub
         if cand.is_dir():
             return cand
-        tried.append(str(cand))
-    starts = [Path(__file__).resolve().parent, Path.cwd().resolve()]
+        raise DomainError(f"textcraft: KINTSUGI_SHARED_DATA={env} has no {sub}/ folder")
+    if starts is None:
+        starts = [Path(__file__).resolve().parent, Path.cwd().resolve()]
     seen: set[Path] = set()
     for start in starts:
         for base in (start, *start.parents):
@@ -260,10 +264,10 @@ def find_shared_data(sub: str = "textcraft") -> Path:
             cand = base / "shared" / "data" / sub
             if cand.is_dir():
                 return cand
-    tried.append("shared/data/" + sub + " beside any parent of " + ", ".join(str(s) for s in starts))
     raise DomainError(
-        f"textcraft: benchmark data folder not found (tried {'; '.join(tried)}); "
-        "set KINTSUGI_SHARED_DATA to the folder that holds textcraft/" + ID_FILE
+        f"textcraft: benchmark data folder shared/data/{sub} not found beside any parent of "
+        + ", ".join(str(s) for s in starts)
+        + f"; set KINTSUGI_SHARED_DATA to the folder that holds {sub}/{ID_FILE}"
     )
 
 

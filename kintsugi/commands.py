@@ -1,0 +1,150 @@
+"""Subcommands that drive domains: ``run`` and ``ablate``."""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from . import cli
+from .errors import DomainError
+
+
+def _specs(args):
+    from .registry import get_domain
+
+    domain = get_domain(args.domain)
+    options = {}
+    if getattr(args, "split", None):
+        options["split"] = args.split
+    if getattr(args, "episodes", None):
+        options["episodes"] = args.episodes
+    specs = domain.episodes(args.bank, **options)
+    if args.limit:
+        specs = specs[: args.limit]
+    if not specs:
+        raise DomainError(f"bank {args.bank!r} of domain {args.domain!r} has no episodes")
+    kb = args.kb or domain.default_kb()
+    if kb is None:
+        raise DomainError(f"domain {args.domain!r} has no default KB; pass --kb PATH")
+    return domain, specs, kb
+
+
+def _print_summary(title: str, s: dict) -> None:
+    rate = f"{100 * s['success_rate']:.1f}%"
+    print(f"{title}: solved {s['solved']}/{s['total']} ({rate}), mean steps {s['mean_steps']}, wall {s.get('wall_s', 0):.1f}s", file=sys.stderr)
+    if len(s.get("per_family", {})) > 1:
+        for fam, v in s["per_family"].items():
+            print(f"  {fam:<40} {v['solved']:>4}/{v['total']:<4} mean steps {v['mean_steps']}", file=sys.stderr)
+
+
+def cmd_run(args) -> int:
+    from .runner import kb_digest, run_bank, run_baseline, summarize, write_records
+
+    domain, specs, kb = _specs(args)
+    t0 = time.perf_counter()
+    records = run_bank(args.domain, specs, kb, workers=args.workers, progress=not args.no_progress, label=f"{args.domain}:{args.bank}")
+    summary = summarize(records, wall_s=time.perf_counter() - t0)
+    summary.update(domain=args.domain, bank=args.bank, kb=str(kb), kb_sha=kb_digest(kb), zero_llm_calls=True, llm_calls=0, workers=args.workers)
+    _print_summary(f"KB policy {kb}", summary)
+    baselines = {}
+    names = list(domain.baselines()) if args.baseline == "all" else ([] if args.baseline in (None, "none") else [args.baseline])
+    for name in names:
+        if name not in domain.baselines():
+            raise DomainError(f"domain {args.domain} has no baseline {name!r} (has: {', '.join(domain.baselines()) or 'none'})")
+        t1 = time.perf_counter()
+        brecs = run_baseline(args.domain, name, specs, workers=args.workers, progress=not args.no_progress)
+        bsum = summarize(brecs, wall_s=time.perf_counter() - t1)
+        baselines[name] = bsum
+        _print_summary(f"baseline {name}", bsum)
+        if summary.get("wall_s") and bsum.get("wall_s"):
+            print(f"  wall-time ratio KB/baseline: {summary['wall_s'] / bsum['wall_s']:.2f}x", file=sys.stderr)
+    if baselines:
+        summary["baselines"] = baselines
+    out_dir = args.out or Path("runs") / f"{args.domain}-{args.bank.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
+    write_records(out_dir, records, summary)
+    print(f"records: {out_dir}/episodes.jsonl, failed traces: {out_dir}/failed_traces.jsonl", file=sys.stderr)
+    if args.json == "-":
+        print(json.dumps(summary, indent=2, sort_keys=True))
+    elif args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    return 0
+
+
+def cmd_ablate(args) -> int:
+    from .ablation import ablate
+    from .checker import check
+    from .runner import run_bank, summarize
+    from .syntax import format_kb, kb_from_modules, load_modules
+
+    domain, specs, kb_path = _specs(args)
+    kb = kb_from_modules(load_modules(kb_path))
+    variants = [("full KB", None, ())]
+    for layer in args.layer or []:
+        variants.append((f"-{layer}", layer, ()))
+    for comp in args.component or []:
+        variants.append((f"-{comp}", None, (comp,)))
+    if len(variants) == 1:
+        variants += [(f"-{l}", l, ()) for l in ("L0", "L1", "L2", "L3", "L4", "L5", "L7") if any(e.layer == l for e in kb.entries)]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, layer, keys in variants:
+            variant = kb if layer is None and not keys else ablate(kb, layer, keys)
+            check(variant)
+            path = Path(tmp) / "variant.kb"
+            path.write_text(format_kb(variant), encoding="utf-8")
+            t0 = time.perf_counter()
+            recs = run_bank(args.domain, specs, str(path), workers=args.workers, progress=not args.no_progress, label=label)
+            s = summarize(recs, wall_s=time.perf_counter() - t0)
+            rows.append({"variant": label, **{k: s[k] for k in ("solved", "total", "success_rate", "mean_steps")}})
+    print(f"{'variant':<36} {'solved':>8} {'rate':>7} {'mean steps':>10}")
+    for r in rows:
+        print(f"{r['variant']:<36} {r['solved']:>4}/{r['total']:<4} {100 * r['success_rate']:>6.1f}% {str(r['mean_steps']):>10}")
+    if args.json == "-":
+        print(json.dumps(rows, indent=2))
+    elif args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2) + "\n", encoding="utf-8")
+    return 0
+
+
+def _common(sp) -> None:
+    from .runner import default_workers
+
+    sp.add_argument("--domain", required=True, help="domain name (see `kintsugi domains`)")
+    sp.add_argument("--bank", required=True, help="bank of episodes, e.g. agenteval, valid_seen, seed:0-99")
+    sp.add_argument("--kb", help="KB file (default: the domain's own KB)")
+    sp.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: %(default)s)")
+    sp.add_argument("--limit", type=int, help="run only the first N episodes of the bank")
+    sp.add_argument("--split", help="seed split for domains that have one (train|heldout)")
+    sp.add_argument("--episodes", type=int, help="episodes per task for domains that have tasks")
+    sp.add_argument("--json", help="write the JSON summary to a file, or - for stdout")
+    sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def cmd_domains(args) -> int:
+    from .registry import domain_names, get_domain
+
+    for name in domain_names():
+        try:
+            banks = get_domain(name).banks()
+            print(f"{name}: " + "; ".join(f"{b} ({d})" for b, d in banks.items()))
+        except DomainError as e:
+            print(f"{name}: unavailable: {e}")
+    return 0
+
+
+def register(add) -> None:
+    sp = add("run", "roll the KB policy out over a bank of episodes (no LLM calls)", cmd_run)
+    _common(sp)
+    sp.add_argument("--out", help="folder for per-episode records and failed traces (default: runs/...)")
+    sp.add_argument("--baseline", default="none", help="also run a peer baseline of the domain: a name, all, or none")
+    sp = add("ablate", "run the KB with each layer (or named entries) removed and print the success table", cmd_ablate)
+    _common(sp)
+    sp.add_argument("--layer", action="append", help="layer to remove (repeatable): L0 L1 L2 L3 L4 L5 L7")
+    sp.add_argument("--component", action="append", help="entry key or key prefix to empty, e.g. L2.relation.spatial_prior")
+    add("domains", "list the registered domains and their banks", cmd_domains)
+
+
+cli._EXTRA_COMMANDS.append(register)

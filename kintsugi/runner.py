@@ -1,0 +1,258 @@
+"""Roll a KB policy out in a domain: one episode, or a whole bank over a process pool.
+
+The loop is the same everywhere: the adapter's S0 raw facts plus the previous
+step's L0 fields form the state, the engine decides, the ground skill binding goes
+to the environment. Success is the environment's own signal. No LLM is called.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from .domain import Domain, EpisodeSpec
+from .engine import Engine, State
+from .errors import KintsugiError
+
+
+@dataclass
+class EpisodeRecord:
+    episode_id: str
+    family: str
+    success: bool
+    steps: int
+    invalid_actions: int = 0
+    recovery_firings: int = 0
+    no_action: bool = False
+    wall_s: float = 0.0
+    engine_s: float = 0.0
+    env_s: float = 0.0
+    error: str | None = None
+    #: per-step records (rule, action, feedback, trace) kept for failed episodes
+    steps_log: list[dict] = field(default_factory=list)
+
+    def summary_dict(self) -> dict:
+        d = asdict(self)
+        d.pop("steps_log")
+        return d
+
+
+def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: bool = True) -> EpisodeRecord:
+    t0 = time.perf_counter()
+    engine_s = env_s = 0.0
+    log: list[dict] = []
+    rec = EpisodeRecord(spec.episode_id, spec.family, False, 0)
+    env = None
+    try:
+        t = time.perf_counter()
+        env = domain.make_env(spec)
+        obs = env.reset()
+        env_s += time.perf_counter() - t
+        prev: tuple = ()
+        for step in range(spec.horizon):
+            t = time.perf_counter()
+            decision = engine.decide(State.of(obs.facts, prev), validate=step == 0)
+            engine_s += time.perf_counter() - t
+            entry: dict[str, Any] = {"step": step, "status": decision.status}
+            if decision.status != "action":
+                rec.no_action = decision.status == "none"
+                if keep_log:
+                    entry["why_not"] = [w.to_dict() for w in engine.decide(State.of(obs.facts, prev), why_not=True).why_not]
+                    log.append(entry)
+                break
+            if decision.rule_key and decision.rule_key.startswith("L5."):
+                rec.recovery_firings += 1
+            t = time.perf_counter()
+            result = env.execute(decision.calls)
+            env_s += time.perf_counter() - t
+            rec.steps += 1
+            rec.invalid_actions += int(result.invalid)
+            if keep_log:
+                entry.update(
+                    rule=decision.rule_key,
+                    action=decision.action,
+                    calls=[c.render() for c in decision.calls],
+                    feedback=result.feedback,
+                    trace=decision.trace.to_dict() if decision.trace else None,
+                )
+                log.append(entry)
+            prev = decision.fields
+            obs = result.observation
+            if result.success:
+                rec.success = True
+                break
+            if result.done:
+                break
+    except KintsugiError as e:
+        rec.error = f"{type(e).__name__}: {e}"
+    finally:
+        if env is not None:
+            env.close()
+    rec.wall_s = time.perf_counter() - t0
+    rec.engine_s = engine_s
+    rec.env_s = env_s
+    if not rec.success:
+        rec.steps_log = log
+    return rec
+
+
+# ------------------------------------------------------------------ banks
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(domain_name: str, kb_path: str) -> None:
+    from .registry import get_domain
+
+    _WORKER["domain"] = get_domain(domain_name)
+    _WORKER["engine"] = Engine.from_file(kb_path)
+
+
+def _work(spec: EpisodeSpec) -> EpisodeRecord:
+    return run_episode(_WORKER["engine"], _WORKER["domain"], spec)
+
+
+def _baseline_work(args) -> dict:
+    name, spec = args
+    return _WORKER["domain"].baselines()[name](spec)
+
+
+def kb_digest(path: str) -> str:
+    from .syntax import format_kb, kb_from_modules, load_modules
+
+    text = format_kb(kb_from_modules(load_modules(path)))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_bank(
+    domain_name: str,
+    specs: list[EpisodeSpec],
+    kb_path: str,
+    *,
+    workers: int = 1,
+    progress: bool = True,
+    label: str = "kb",
+) -> list[EpisodeRecord]:
+    """Run every episode; results come back in bank order whatever the worker count."""
+    bar = _progress(len(specs), label, progress)
+    out: list[EpisodeRecord] = []
+    if workers <= 1:
+        _init_worker(domain_name, kb_path)
+        for spec in specs:
+            out.append(_work(spec))
+            bar(out[-1].success)
+    else:
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(domain_name, kb_path), maxtasksperchild=200) as pool:
+            for rec in pool.imap(_work, specs, chunksize=1):
+                out.append(rec)
+                bar(rec.success)
+    bar(None)
+    return out
+
+
+def run_baseline(domain_name: str, name: str, specs: list[EpisodeSpec], *, workers: int = 1, progress: bool = True) -> list[dict]:
+    from .registry import get_domain
+
+    domain = get_domain(domain_name)
+    _WORKER["domain"] = domain
+    bar = _progress(len(specs), name, progress)
+    out: list[dict] = []
+    if workers <= 1:
+        for spec in specs:
+            out.append(domain.baselines()[name](spec))
+            bar(bool(out[-1].get("success")))
+    else:
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        with ctx.Pool(workers) as pool:
+            for rec in pool.imap(_baseline_work, [(name, s) for s in specs], chunksize=1):
+                out.append(rec)
+                bar(bool(rec.get("success")))
+    bar(None)
+    return out
+
+
+def _progress(total: int, label: str, enabled: bool) -> Callable[[bool | None], None]:
+    if not enabled:
+        return lambda ok: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=label, unit="ep", file=sys.stderr, dynamic_ncols=True, leave=True)
+    solved = [0]
+
+    def tick(ok: bool | None) -> None:
+        if ok is None:
+            bar.close()
+            return
+        solved[0] += int(ok)
+        bar.set_postfix_str(f"solved {solved[0]}/{bar.n + 1}")
+        bar.update(1)
+
+    return tick
+
+
+def summarize(records: list, *, wall_s: float | None = None) -> dict:
+    """solved/total, success rate, mean steps, per-family table. Works for EpisodeRecord or dicts."""
+
+    def get(r, k, default=None):
+        return r.get(k, default) if isinstance(r, dict) else getattr(r, k, default)
+
+    total = len(records)
+    solved = [r for r in records if get(r, "success")]
+    fams: dict[str, dict] = {}
+    for r in records:
+        f = fams.setdefault(get(r, "family") or "all", {"solved": 0, "total": 0, "steps": 0})
+        f["total"] += 1
+        if get(r, "success"):
+            f["solved"] += 1
+            f["steps"] += get(r, "steps", 0)
+    per_family = {
+        k: {
+            "solved": v["solved"],
+            "total": v["total"],
+            "success_rate": round(v["solved"] / v["total"], 4) if v["total"] else 0.0,
+            "mean_steps": round(v["steps"] / v["solved"], 2) if v["solved"] else None,
+        }
+        for k, v in sorted(fams.items())
+    }
+    out = {
+        "solved": len(solved),
+        "total": total,
+        "success_rate": round(len(solved) / total, 4) if total else 0.0,
+        "mean_steps": round(sum(get(r, "steps", 0) for r in solved) / len(solved), 2) if solved else None,
+        "per_family": per_family,
+    }
+    engine_s = sum(get(r, "engine_s", 0.0) or 0.0 for r in records)
+    env_s = sum(get(r, "env_s", 0.0) or 0.0 for r in records)
+    if engine_s or env_s:
+        out["engine_s"] = round(engine_s, 3)
+        out["env_s"] = round(env_s, 3)
+        out["engine_share"] = round(engine_s / (engine_s + env_s), 4) if engine_s + env_s else None
+    if wall_s is not None:
+        out["wall_s"] = round(wall_s, 2)
+    return out
+
+
+def write_records(out_dir: str | Path, records: list[EpisodeRecord], summary: dict) -> Path:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "episodes.jsonl", "w", encoding="utf-8") as f:
+        for r in records:
+            f.write(json.dumps(r.summary_dict(), sort_keys=True) + "\n")
+    with open(out / "failed_traces.jsonl", "w", encoding="utf-8") as f:
+        for r in records:
+            if not r.success:
+                f.write(json.dumps({"episode_id": r.episode_id, "family": r.family, "error": r.error, "steps": r.steps_log}, sort_keys=True) + "\n")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    return out
+
+
+def default_workers() -> int:
+    return max(1, min(2, os.cpu_count() or 1))
