@@ -49,19 +49,26 @@ def ablate(kb: ir.KB, layer: str | None = None, keys: tuple[str, ...] = ()) -> i
             out.append(e)
     if not hit_any:
         raise KintsugiError(f"nothing to ablate: no entry matches layer={layer} keys={list(keys)}")
-    # drop references to removed rules/monitors so the rest still checks
-    final = []
-    for e in out:
-        if isinstance(e, ir.Monitor):
-            if e.recover_rule in removed_behaviour:
+    # drop references to removed rules/monitors so the rest still checks (to a fixpoint:
+    # a monitor whose recovery target went takes its recovery rules with it)
+    while True:
+        final = []
+        for e in out:
+            if isinstance(e, ir.Monitor):
+                if e.recover_rule in removed_behaviour:
+                    removed_behaviour.add(e.name)
+                    continue
+                e = replace(e, protect=tuple(p for p in e.protect if p not in removed_behaviour))
+            elif isinstance(e, ir.Recovery) and e.monitor in removed_behaviour:
+                removed_behaviour.add(e.name)
                 continue
-            e = replace(e, protect=tuple(p for p in e.protect if p not in removed_behaviour))
-        elif isinstance(e, ir.Recovery) and e.monitor in removed_behaviour:
-            continue
-        elif isinstance(e, ir.Task):
-            steps = tuple(s for s in e.steps if s.rule not in removed_behaviour)
-            if not steps:
-                continue
-            e = replace(e, steps=steps)
-        final.append(e)
+            elif isinstance(e, ir.Task):
+                steps = tuple(s for s in e.steps if s.rule not in removed_behaviour)
+                if not steps:
+                    continue
+                e = replace(e, steps=steps)
+            final.append(e)
+        if len(final) == len(out):
+            break
+        out = final
     return kb.replace_entries(tuple(final))

@@ -28,7 +28,7 @@ from .checker import Checked, check
 from .compiler import Candidate, Program, compile_kb
 from .domain import PrimitiveCall
 from .errors import EngineError, StateError
-from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom
+from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom, name_anonymous
 from .syntax import kb_from_modules, load_modules
 
 IDENT_RE = re.compile(r"[a-z_][A-Za-z0-9_']*\Z")
@@ -360,7 +360,7 @@ class Engine:
         proof = None
         sub = {}
         for ci in cand.clauses:
-            c = self.program.clauses[ci]
+            c = name_anonymous(self.program.clauses[ci])
             found = prover.best_with(c, atom)
             if found is not None:
                 proof, sub = found

@@ -224,8 +224,11 @@ def _filter(l: ir.Literal, model: Model, sub: Sub) -> list[Sub]:
         return [sub]
     if isinstance(l, ir.AtomLit):  # negative
         g = ground_atom(l.atom, sub)
-        if g is None:
-            return []
+        if g is None:  # `not p(_, X)`: no atom may match the pattern
+            for sym in model.lookup(l.atom.pred, l.atom.arity, l.prev):
+                if unify_args(l.atom.args, sym.arguments, sub) is not None:
+                    return []
+            return [sub]
         target = clingo.Function("prev", [g]) if l.prev else g
         return [] if target in model.true else [sub]
     assert isinstance(l, ir.Cmp)
@@ -324,7 +327,7 @@ class Prover:
         self.pred_keys = pred_keys or {}
         self.by_head: dict[tuple[str, int], list[CClause]] = {}
         for c in clauses:
-            self.by_head.setdefault((c.head.pred, c.head.arity), []).append(c)
+            self.by_head.setdefault((c.head.pred, c.head.arity), []).append(name_anonymous(c))
         self.model = model
         self.fact_keys = fact_keys  # raw predicate -> S0 key
         self.field_keys = field_keys  # field predicate -> L0 key
@@ -417,6 +420,40 @@ class Prover:
                 if kids is not None:
                     return ProofNode(str(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else ""), sub
         return None
+
+
+def name_anonymous(c: CClause) -> CClause:
+    """Give each ``_`` of a positive body literal its own name, so a proof can ground it.
+
+    Negative literals keep ``_`` (``not p(_)`` means "no p at all")."""
+    counter = [0]
+
+    def rename(t: ir.Term) -> ir.Term:
+        if isinstance(t, ir.Var) and t.anonymous:
+            counter[0] += 1
+            return ir.Var(f"_A{counter[0]}", t.span)
+        if isinstance(t, ir.Func):
+            return ir.Func(t.name, tuple(rename(a) for a in t.args), t.span)
+        return t
+
+    body = []
+    changed = False
+    for l in c.body:
+        if isinstance(l, ir.AtomLit) and not l.negated and any(_has_anon_arg(a) for a in l.atom.args):
+            l = ir.AtomLit(ir.Atom(l.atom.pred, tuple(rename(a) for a in l.atom.args), l.atom.span), False, l.prev, l.span)
+            changed = True
+        body.append(l)
+    if not changed:
+        return c
+    return CClause(c.head, tuple(body), c.key, c.span, c.role)
+
+
+def _has_anon_arg(t: ir.Term) -> bool:
+    if isinstance(t, ir.Var):
+        return t.anonymous
+    if isinstance(t, ir.Func):
+        return any(_has_anon_arg(a) for a in t.args)
+    return False
 
 
 def _ground_cmp(l: ir.Cmp, sub: Sub, model: Model) -> str:

@@ -44,7 +44,7 @@ class EpisodeRecord:
         return d
 
 
-def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: bool = True) -> EpisodeRecord:
+def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: bool = True, save_states: str | None = None) -> EpisodeRecord:
     t0 = time.perf_counter()
     engine_s = env_s = 0.0
     log: list[dict] = []
@@ -58,9 +58,14 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
         prev: tuple = ()
         for step in range(spec.horizon):
             t = time.perf_counter()
-            decision = engine.decide(State.of(obs.facts, prev), validate=step == 0)
+            state = State.of(obs.facts, prev)
+            decision = engine.decide(state, validate=step == 0)
             engine_s += time.perf_counter() - t
             entry: dict[str, Any] = {"step": step, "status": decision.status}
+            if save_states:
+                folder = Path(save_states) / spec.episode_id.replace("/", "_")
+                folder.mkdir(parents=True, exist_ok=True)
+                (folder / f"step_{step:03d}.json").write_text(json.dumps(state.to_json(), indent=1) + "\n", encoding="utf-8")
             if decision.status != "action":
                 rec.no_action = decision.status == "none"
                 if keep_log:
@@ -108,15 +113,16 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(domain_name: str, kb_path: str) -> None:
+def _init_worker(domain_name: str, kb_path: str, save_states: str | None = None) -> None:
     from .registry import get_domain
 
     _WORKER["domain"] = get_domain(domain_name)
     _WORKER["engine"] = Engine.from_file(kb_path)
+    _WORKER["save_states"] = save_states
 
 
 def _work(spec: EpisodeSpec) -> EpisodeRecord:
-    return run_episode(_WORKER["engine"], _WORKER["domain"], spec)
+    return run_episode(_WORKER["engine"], _WORKER["domain"], spec, save_states=_WORKER.get("save_states"))
 
 
 def _baseline_work(args) -> dict:
@@ -139,18 +145,19 @@ def run_bank(
     workers: int = 1,
     progress: bool = True,
     label: str = "kb",
+    save_states: str | None = None,
 ) -> list[EpisodeRecord]:
     """Run every episode; results come back in bank order whatever the worker count."""
     bar = _progress(len(specs), label, progress)
     out: list[EpisodeRecord] = []
     if workers <= 1:
-        _init_worker(domain_name, kb_path)
+        _init_worker(domain_name, kb_path, save_states)
         for spec in specs:
             out.append(_work(spec))
             bar(out[-1].success)
     else:
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(domain_name, kb_path), maxtasksperchild=200) as pool:
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(domain_name, kb_path, save_states), maxtasksperchild=200) as pool:
             for rec in pool.imap(_work, specs, chunksize=1):
                 out.append(rec)
                 bar(rec.success)

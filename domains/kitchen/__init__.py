@@ -1,0 +1,88 @@
+"""The kitchen example domain: pure Python, seeded, fast (see :mod:`.world`)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any, Mapping
+
+from kintsugi.domain import Domain, EpisodeSpec, Observation, PrimitiveCall, StepResult
+from kintsugi.errors import DomainError
+
+from .world import KitchenWorld
+
+HORIZON = 30
+BANK_RE = re.compile(r"seed:(\d+)-(\d+)\Z")
+BANKS = {"dev": (0, 59), "heldout": (1000, 1059), "smoke": (0, 5)}
+
+
+def repo_kb(*parts: str) -> str | None:
+    """A KB shipped in the repository's kb/ folder (found from this file or the cwd)."""
+    for base in (Path(__file__).resolve().parents[2], Path.cwd()):
+        p = base.joinpath("kb", *parts)
+        if p.exists():
+            return str(p)
+    return None
+
+
+class KitchenEnv:
+    def __init__(self, spec: EpisodeSpec):
+        self.spec = spec
+        self.world: KitchenWorld | None = None
+
+    def reset(self) -> Observation:
+        self.world = KitchenWorld(int(self.spec.seed or 0))
+        facts = tuple(self.world.initial_facts())
+        return Observation(facts, f"Your task: {self.world.kind} a {self.world.target_type} -> {self.world.destination}")
+
+    def execute(self, calls: tuple[PrimitiveCall, ...]) -> StepResult:
+        if self.world is None:
+            raise DomainError("execute() before reset()")
+        facts: list[tuple] = []
+        text = []
+        invalid = False
+        for call in calls:
+            if call.name != "command" or len(call.args) != 1:
+                raise DomainError(f"the kitchen adapter has only primitive command(str); got {call.render()}")
+            new, msg = self.world.step(str(call.args[0]))
+            invalid = invalid or ("nothing_happens",) in new
+            facts += new
+            text.append(msg)
+        won = self.world.won()
+        return StepResult(Observation(tuple(facts), " ".join(text)), float(won), won, won, invalid, " ".join(text))
+
+    def close(self) -> None:
+        self.world = None
+
+
+class KitchenDomain(Domain):
+    name = "kitchen"
+
+    def banks(self) -> Mapping[str, str]:
+        out = {k: f"seeds {a}-{b}" for k, (a, b) in BANKS.items()}
+        out["seed:A-B"] = "seeds A..B inclusive"
+        return out
+
+    def episodes(self, bank: str, **options: Any) -> list[EpisodeSpec]:
+        if bank in BANKS:
+            lo, hi = BANKS[bank]
+        else:
+            m = BANK_RE.match(bank)
+            if not m:
+                raise DomainError(f"unknown kitchen bank {bank!r} (banks: {', '.join(self.banks())})")
+            lo, hi = int(m.group(1)), int(m.group(2))
+            if hi < lo:
+                raise DomainError(f"empty seed range in {bank!r}")
+        return [
+            EpisodeSpec("kitchen", bank, f"kitchen-{s}", HORIZON, KitchenWorld(s).kind, s)
+            for s in range(lo, hi + 1)
+        ]
+
+    def make_env(self, spec: EpisodeSpec) -> KitchenEnv:
+        return KitchenEnv(spec)
+
+    def default_kb(self) -> str | None:
+        return repo_kb("examples", "kitchen.kb")
+
+
+DOMAIN = KitchenDomain
