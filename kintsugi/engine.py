@@ -28,7 +28,7 @@ from .checker import Checked, check
 from .compiler import Candidate, Program, compile_kb
 from .domain import PrimitiveCall
 from .errors import EngineError, StateError
-from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom, name_anonymous
+from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom, name_anonymous, partial_text
 from .syntax import kb_from_modules, load_modules
 
 IDENT_RE = re.compile(r"[a-z_][A-Za-z0-9_']*\Z")
@@ -214,7 +214,7 @@ class Decision:
             out.append("")
             out.append("why not (higher-priority candidates that did not fire):" if self.status == "action" else "why not:")
             for w in self.why_not:
-                out.append(f"  {w.key} (priority {w.priority}): {w.reason} `{w.literal}`  [{w.literal_key}]")
+                out.append(f"  {w.key} (priority {w.priority}): {w.reason} {w.literal}  [{w.literal_key}]")
         return "\n".join(out)
 
 
@@ -426,11 +426,11 @@ class Engine:
         out = []
         for lit in op.eff:
             if isinstance(lit, ir.AtomLit):
-                g = ground_atom(lit.atom, act_sub)
-                out.append(("not " if lit.negated else "") + (str(g) if g is not None else lit.atom.dsl()))
+                out.append(("not " if lit.negated else "") + partial_text(lit.atom, act_sub))
         return tuple(out)
 
     def _why_not(self, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
+        self._model = model
         out = []
         fired_ids = {int(s.arguments[0].number) for s in model.lookup("k_fires", 3)}
         for cand in self.program.candidates:
@@ -458,6 +458,12 @@ class Engine:
             if pred == "k_on":
                 return (f"step {lit.atom.args[1].dsl()} of task {lit.atom.args[0].dsl()}", f"L7.task.{lit.atom.args[0].dsl()}", "its task step is not current")
             if pred == "k_trig":
+                mid = lit.atom.args[0].value if isinstance(lit.atom.args[0], ir.Int) else -1
+                for c in self.program.clauses:
+                    if c.role == "trigger" and c.head.args[0] == ir.Int(mid):
+                        inner = blocking_literal(c, self._model)
+                        if inner is not None:
+                            return (inner.dsl(), c.key, "its monitor is not triggered:")
                 return ("monitor trigger", cand.key, "its monitor is not triggered")
             if pred == "k_supp":
                 return ("protected rule fired", cand.key, "suppressed by its protected scope")
@@ -471,6 +477,6 @@ class Engine:
             op = self.checked.operators.get(cand.operator) if cand.operator else None
             in_pre = op is not None and any(isinstance(p, ir.AtomLit) and p.atom.pred == pred and p.negated == lit.negated for p in op.pre)
             where = f"precondition of operator {op.name}" if in_pre and op is not None else "guard"
-            reason = f"{where}: no matching atom" if not lit.negated else f"{where}: the atom holds"
+            reason = f"{where}: no matching atom for" if not lit.negated else f"{where}: this atom holds, so the negation fails:"
             return (lit.dsl(), key, reason)
-        return (lit.dsl(), cand.key, "comparison fails")
+        return (lit.dsl(), cand.key, "comparison fails:")

@@ -44,15 +44,20 @@ class ProofNode:
         return f"{self.text}  [{self.key}{', ' + tag if tag else ''}]"
 
     def render(self) -> str:
+        """A text tree; a subtree already shown is printed once and then referred to."""
         lines = [self.label()]
-        self._render_children(lines, "")
+        self._render_children(lines, "", set())
         return "\n".join(lines)
 
-    def _render_children(self, lines: list[str], prefix: str) -> None:
+    def _render_children(self, lines: list[str], prefix: str, shown: set) -> None:
         for i, c in enumerate(self.children):
             last = i == len(self.children) - 1
-            lines.append(prefix + ("└── " if last else "├── ") + c.label())
-            c._render_children(lines, prefix + ("    " if last else "│   "))
+            again = c.children and (c.text, c.key) in shown
+            lines.append(prefix + ("└── " if last else "├── ") + c.label() + ("  (shown above)" if again else ""))
+            if not again:
+                if c.children:
+                    shown.add((c.text, c.key))
+                c._render_children(lines, prefix + ("    " if last else "│   "), shown)
 
     def walk(self) -> Iterator["ProofNode"]:
         yield self
@@ -337,7 +342,7 @@ class Prover:
         if sym.name == "prev" and len(sym.arguments) == 1:
             inner = sym.arguments[0]
             if sym in self.model.facts:
-                return ProofNode(f"prev {inner}", self.field_keys.get(inner.name, f"L0.field.{inner.name}"), "prev")
+                return ProofNode(f"prev {pretty(inner)}", self.field_keys.get(inner.name, f"L0.field.{inner.name}"), "prev")
             return None
         if sym in self.model.facts:
             return ProofNode(str(sym), self.fact_keys.get(sym.name, f"S0.raw.{sym.name}"), "fact")
@@ -376,7 +381,7 @@ class Prover:
         for sub in self.solutions(clause, sym):
             kids = self.children(clause, sub, depth - 1)
             if kids is not None:
-                return ProofNode(str(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else "")
+                return ProofNode(pretty(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else "")
         return None
 
     def children(self, clause: CClause, sub: Sub, depth: int) -> list[ProofNode] | None:
@@ -393,7 +398,8 @@ class Prover:
                 kids.append(node)
             elif isinstance(l, ir.AtomLit):
                 g = ground_atom(l.atom, sub)
-                text = f"not {'prev ' if l.prev else ''}{g if g is not None else l.atom.dsl()}"
+                shown = pretty(g) if g is not None else partial_text(l.atom, sub)
+                text = f"not {'prev ' if l.prev else ''}{shown}"
                 kids.append(ProofNode(text, self._pred_key(l.atom.pred, l.prev, clause.key), "absent"))
             elif isinstance(l, ir.Cmp):
                 kids.append(ProofNode(_ground_cmp(l, sub, self.model), clause.key, "compare"))
@@ -420,6 +426,45 @@ class Prover:
                 if kids is not None:
                     return ProofNode(str(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else ""), sub
         return None
+
+
+def _args_text(s: clingo.Symbol) -> str:
+    if s.name == "k_args":
+        return "(" + ", ".join(str(a) for a in s.arguments) + ")"
+    return ""
+
+
+def pretty(sym: clingo.Symbol) -> str:
+    """Readable text for the engine's internal atoms; other atoms print as clingo does."""
+    a = sym.arguments
+    if sym.name == "k_on" and len(a) == 2:
+        return f"step {a[1]} of task {a[0]} is current"
+    if sym.name == "k_cur" and len(a) == 3:
+        return f"task {a[0]}{_args_text(a[2])} is at step {a[1]}"
+    if sym.name == "k_task" and len(a) == 2:
+        return f"task {a[0]}{_args_text(a[1])} is active"
+    if sym.name == "k_tdone" and len(a) == 2:
+        return f"task {a[0]}{_args_text(a[1])} is done"
+    if sym.name == "k_sdone" and len(a) == 3:
+        return f"step {a[1]} of task {a[0]}{_args_text(a[2])} is done"
+    if sym.name == "k_trig" and len(a) == 1:
+        return f"monitor #{a[0]} triggered"
+    if sym.name == "k_supp" and len(a) == 1:
+        return f"monitor #{a[0]} suppressed by its protected scope"
+    if sym.name == "k_fires" and len(a) == 3:
+        return f"candidate #{a[0]} proposes {a[1]}"
+    return str(sym)
+
+
+def partial_text(a: ir.Atom, sub: Sub) -> str:
+    """An atom with the bound variables filled in (``placed(mug_1, _)``)."""
+    if not a.args:
+        return a.pred
+    parts = []
+    for t in a.args:
+        v = evaluate(t, sub)
+        parts.append(str(v) if v is not None else t.dsl())
+    return f"{a.pred}({','.join(parts)})"
 
 
 def name_anonymous(c: CClause) -> CClause:
