@@ -5,6 +5,7 @@ from __future__ import annotations
 import collections
 import json
 import re
+import sys
 from pathlib import Path
 
 import pytest
@@ -237,8 +238,10 @@ def _cmd(text: str) -> tuple[PrimitiveCall, ...]:
 def test_env_reset_steps_and_success():
     spec = _heat_spec()
     env = alf.DOMAIN().make_env(spec)
+    argv = list(sys.argv)
     try:
         obs = env.reset()
+        assert sys.argv == argv  # fast_downward's translator rewrites sys.argv; the env restores it
         facts = set(obs.facts)
         assert ("task_heat", "apple", "diningtable") in facts
         assert ("obs_recep", "microwave_1") in facts and ("adm_go", "microwave_1") in facts

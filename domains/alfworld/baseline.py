@@ -28,7 +28,7 @@ from typing import Any
 from kintsugi.domain import EpisodeSpec
 
 from .data import parse_task_dir
-from .env import import_textworld, load_game
+from .env import import_textworld, load_game, preserve_argv
 from .errors import DomainError
 
 NAME = "handcoded_expert_privileged"
@@ -80,7 +80,8 @@ def run_baseline(spec: EpisodeSpec) -> dict[str, Any]:
     random.seed(zlib.crc32(spec.episode_id.encode()) if spec.seed is None else spec.seed)
     steps, won, error = 0, False, ""
     try:
-        obs, infos = env.reset()
+        with preserve_argv():
+            obs, infos = env.reset()
         agent = make_expert(gamefile, max_steps=10 * spec.horizon)
         agent.observe(obs)
         command = "look"

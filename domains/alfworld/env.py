@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -50,6 +51,16 @@ _FALLBACK_TEMPLATES = {
     "inventory": "inventory",
     "help": "help",
 }
+
+
+@contextlib.contextmanager
+def preserve_argv():
+    """fast_downward's translator (run by TextWorld's PDDL engine on reset) overwrites ``sys.argv``."""
+    saved = list(sys.argv)
+    try:
+        yield
+    finally:
+        sys.argv[:] = saved
 
 
 def import_textworld():
@@ -120,7 +131,8 @@ class AlfworldEnv:
         if self._env is None:
             self._env = load_game(self.gamefile, self.request_infos, self.horizon)
         try:
-            obs, infos = self._env.reset()
+            with preserve_argv():
+                obs, infos = self._env.reset()
         except DomainError:
             raise
         except Exception as exc:  # noqa: BLE001 - the PDDL engine raises many kinds
@@ -189,7 +201,8 @@ class AlfworldEnv:
             assert self.last is not None
             return StepResult(self.last.observation, 0.0, True, self.won, True, "the episode is over")
         text, admissible = self.game_command(call.args[0])
-        obs, score, done, infos = self._env.step(text)
+        with preserve_argv():
+            obs, score, done, infos = self._env.step(text)
         self.steps += 1
         reward = float(score) - self.score
         self.score = float(score)
