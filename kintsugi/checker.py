@@ -61,6 +61,10 @@ class _Scope:
 class Checker:
     def __init__(self, kb: ir.KB, sources: SourceCache | None = None):
         self.kb = kb
+        if sources is None:
+            sources = SourceCache()
+            for name, text in kb.texts.items():
+                sources.add(name, text)
         self.sources = sources
         self.diags: list[Diagnostic] = []
         self.key = ""
@@ -104,6 +108,9 @@ class Checker:
                 self.types[e.name] = e.parent
             elif isinstance(e, (ir.Raw, ir.Relation)):
                 kind = e.kind
+                if e.name.startswith("k_") or e.name == "did":
+                    self.err("reserved-name", f"predicate names starting with k_ (and `did`) are reserved for the engine", e.span)
+                    continue
                 if e.name in self.sigs:
                     other = self.sigs[e.name]
                     self.err("duplicate-key", f"predicate {e.name} is already declared as {other.key}", e.span)

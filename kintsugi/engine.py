@@ -140,6 +140,13 @@ def parse_asp_state(text: str, name: str = "<state>") -> State:
     facts, prev = [], []
     symbols: list[clingo.Symbol] = []
     try:
+        statements: list = []
+        clingo.ast.parse_string(text, statements.append, logger=lambda c, m: None)
+        for stm in statements:
+            if stm.ast_type == clingo.ast.ASTType.Program:
+                continue
+            if stm.ast_type != clingo.ast.ASTType.Rule or len(stm.body) > 0:
+                raise StateError(f"{name}:{stm.location.begin.line}:{stm.location.begin.column}: a state holds facts only, not `{stm}`")
         ctl = clingo.Control(["--warn=none"], logger=lambda c, m: None)
         ctl.add("base", [], text)
         ctl.ground([("base", [])])

@@ -703,6 +703,8 @@ class KB:
     name: str
     entries: tuple[AnyEntry, ...]
     files: tuple[str, ...] = field(default=(), compare=False)
+    #: source text of files that exist only in memory (for carets in messages)
+    texts: dict = field(default_factory=dict, compare=False, repr=False, hash=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_by_key", {})
@@ -719,7 +721,7 @@ class KB:
         return [e.key for e in self.entries]
 
     def replace_entries(self, entries: tuple[AnyEntry, ...]) -> "KB":
-        return KB(self.name, tuple(entries), self.files)
+        return KB(self.name, tuple(entries), self.files, dict(self.texts))
 
 
 def term_vars_many(terms) -> Iterator[Var]:

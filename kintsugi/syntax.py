@@ -404,10 +404,17 @@ def _syntax_diagnostic(file: str, text: str, err: lark.exceptions.UnexpectedInpu
             msg = f'missing "." before {value!r}: every entry ends with "."'
         elif value in ir.KEYWORDS and "LNAME" in expected:
             msg = f"{value!r} is a reserved word and cannot be used as a name"
+        elif tok.type == "VAR" and prev_is_do(text, tok):
+            msg = f"unexpected {value!r}: an action names an operator or skill with a lowercase name"
         elif value == ":-" and "DO" in expected:
             msg = "a policy rule uses `when <guard> do <action>`, not `:-`"
     width = max(1, len(value)) if tok.type != "$END" else 1
     return Diagnostic("syntax", msg, Span(file, line, col, line, col + width))
+
+
+def prev_is_do(text: str, tok) -> bool:
+    before = text[: getattr(tok, "start_pos", 0) or 0].rstrip()
+    return before.endswith(" do") or before.endswith("\tdo")
 
 
 ENTRY_TOKEN_TYPES = {k.upper() for k in ENTRY_KEYWORDS if k != "@"} | {"AT", "__ANON_0"}
@@ -533,8 +540,10 @@ def kb_from_modules(modules: list[ir.Module], name: str | None = None) -> ir.KB:
 def kb_from_text(text: str, file: str = "<kb>") -> ir.KB:
     module = parse_text(text, file)
     if module.includes:
-        raise KBSyntaxError([Diagnostic("include", "includes need a file path; use load_kb()", module.includes[0].span)])
-    return kb_from_modules([module])
+        raise KBSyntaxError([Diagnostic("include", "includes need a file path; use load_modules()", module.includes[0].span)])
+    kb = kb_from_modules([module])
+    kb.texts[file] = text
+    return kb
 
 
 # ------------------------------------------------------------------ formatter
