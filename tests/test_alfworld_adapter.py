@@ -329,3 +329,27 @@ def test_broken_game_file(tmp_path):
     game.write_text('{"grammar": ""}', encoding="utf-8")
     with pytest.raises(DomainError, match="lacks pddl_domain, pddl_problem"):
         dom.make_env(specs[0]).reset()
+
+
+# ---------------------------------------------------------------------------
+# the seed KB (kb/alfworld/alfworld.kb)
+# ---------------------------------------------------------------------------
+
+KB_PATH = Path(__file__).resolve().parents[1] / "kb" / "alfworld" / "alfworld.kb"
+
+
+def test_kb_type_checks_and_uses_only_the_contract():
+    engine_mod = pytest.importorskip("kintsugi.engine")
+    eng = engine_mod.Engine.from_file(KB_PATH)
+    raws = {e.name for e in eng.kb.entries if type(e).__name__ == "Raw"}
+    assert raws == set(_contract())
+    assert alf.DOMAIN().default_kb() == str(KB_PATH)
+
+
+def test_kb_solves_one_real_game():
+    spec = _heat_spec()
+    engine_mod = pytest.importorskip("kintsugi.engine")
+    runner = pytest.importorskip("kintsugi.runner")
+    rec = runner.run_episode(engine_mod.Engine.from_file(KB_PATH), alf.DOMAIN(), spec)
+    assert rec.error is None
+    assert rec.success and rec.steps <= 12 and rec.invalid_actions == 0
