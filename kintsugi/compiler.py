@@ -30,7 +30,11 @@ class CClause:
     body: tuple[ir.Literal, ...]
     key: str
     span: Span
-    role: str  # relation | fires | trigger | suppress | task | stepdone | current | on | done
+    role: str  # relation | fires | trigger | suppress | task | stepdone | current | on | done | rank | select | template
+    #: rendered into the ASP program (False for rule clauses replaced by a rules-as-data template)
+    emit: bool = True
+    #: part of the logical program the prover walks (False for templates and their tables)
+    logical: bool = True
 
     def asp(self) -> str:
         if not self.body:
@@ -70,6 +74,8 @@ class Program:
         out = []
         last = None
         for c in self.clauses:
+            if not c.emit:
+                continue
             if annotate and c.key != last:
                 where = f"  {c.span}" if c.span.line else ""
                 out.append(f"% {c.key}{where}")
@@ -245,7 +251,107 @@ class Compiler:
                 if s.action is not None:
                     body = [_lit("k_cur", tn, ir.Const(s.name), targs)]
                     self.candidate(t, f"{t.name}.{s.name}", "step", t.effective_priority, s.action, [body], s.span, t.key)
+        self.templates()
+        # the winner: candidates ranked by (priority desc, declaration order, index);
+        # k_rank(I, K) gives candidate I its rank K (0 is best), k_win keeps the best fired one
+        ranked = sorted(self.prog.candidates, key=lambda c: (-c.priority, c.order, c.index))
+        for k, cand in enumerate(ranked):
+            self.add(ir.Atom("k_rank", (ir.Int(cand.index), ir.Int(k))), (), cand.key, cand.span, "rank")
+        if ranked:
+            i, a, s, k = (ir.Var(n) for n in ("I", "A", "S", "K"))
+            j, r = ir.Var("J"), ir.Var("R")
+            best = ir.Aggregate("min", (r,), (_lit("k_fires", j, ir.Var("_"), ir.Var("_")), _lit("k_rank", j, r)))
+            self.add(ir.Atom("k_best", (k,)), (ir.Cmp("=", k, best),), "engine.select", Span(), "select")
+            self.add(
+                ir.Atom("k_win", (i, a, s)),
+                (_lit("k_best", k), _lit("k_rank", i, k), _lit("k_fires", i, a, s)),
+                "engine.select",
+                Span(),
+                "select",
+            )
         return self.prog
+
+
+    # ---------------------------------------------------------- rules as data
+    def templates(self) -> None:
+        """Rules that share a body shape become one generic rule plus a table of constants.
+
+        ``k_fires(17, act(O), k_args(O)) :- prop(O, 3), not blocked(O).`` and its siblings
+        become ``k_fires(I, act(V1), k_args(V1)) :- k_tpl0(I, C1), prop(V1, C1), not blocked(V1).``
+        with ``k_tpl0(17, 3).`` -- grounding cost then follows the shapes, not the rule count.
+        The original clauses stay in the program's logical view for proofs and why-not."""
+        groups: dict[str, list[tuple[int, CClause, list[ir.Term], CClause]]] = {}
+        for ci, c in enumerate(self.prog.clauses):
+            if c.role != "fires" or not isinstance(c.head.args[0], ir.Int):
+                continue
+            shaped = _Shape().clause(c)
+            if shaped is None:
+                continue
+            generic, consts = shaped
+            groups.setdefault(generic.asp(), []).append((ci, c, consts, generic))
+        n = 0
+        for _text, members in sorted(groups.items(), key=lambda kv: kv[1][0][0]):
+            if len(members) < 2:
+                continue
+            table = f"k_tpl{n}"
+            n += 1
+            _ci, _c, consts, generic = members[0]
+            cvars = tuple(ir.Var(f"C{i + 1}") for i in range(len(consts)))
+            body = (ir.AtomLit(ir.Atom(table, (ir.Var("I"),) + cvars)),) + generic.body
+            head = ir.Atom("k_fires", (ir.Var("I"),) + generic.head.args[1:])
+            keys = ", ".join(m[1].key for m in members[:3]) + (f", ... ({len(members)} rules)" if len(members) > 3 else "")
+            self.prog.clauses.append(CClause(head, body, f"template {table}: {keys}", Span(), "template", True, False))
+            for ci, c, consts, _g in members:
+                self.prog.clauses[ci] = CClause(c.head, c.body, c.key, c.span, c.role, False, True)
+                row = ir.Atom(table, (c.head.args[0],) + tuple(consts))
+                self.prog.clauses.append(CClause(row, (), c.key, c.span, "template", True, False))
+
+
+class _Shape:
+    """Abstract the constants of a clause into variables C1..Cn and rename its variables."""
+
+    def __init__(self) -> None:
+        self.consts: list[ir.Term] = []
+        self.vars: dict[str, ir.Var] = {}
+
+    def term(self, t: ir.Term) -> ir.Term:
+        if isinstance(t, (ir.Int, ir.Const, ir.Str)):
+            self.consts.append(t)
+            return ir.Var(f"C{len(self.consts)}")
+        if isinstance(t, ir.Var):
+            if t.anonymous:
+                return t
+            if t.name not in self.vars:
+                self.vars[t.name] = ir.Var(f"V{len(self.vars) + 1}")
+            return self.vars[t.name]
+        if isinstance(t, ir.Func):
+            return ir.Func(t.name, tuple(self.term(a) for a in t.args))
+        if isinstance(t, ir.BinOp):
+            return ir.BinOp(t.op, self.term(t.left), self.term(t.right))
+        if isinstance(t, ir.Neg):
+            return ir.Neg(self.term(t.term))
+        raise _NoShape()
+
+    def lit(self, l: ir.Literal) -> ir.Literal:
+        if isinstance(l, ir.AtomLit):
+            return ir.AtomLit(ir.Atom(l.atom.pred, tuple(self.term(a) for a in l.atom.args)), l.negated, l.prev)
+        if isinstance(l, ir.Cmp):
+            return ir.Cmp(l.op, self.term(l.left), self.term(l.right))
+        return l
+
+    def clause(self, c: CClause) -> tuple[CClause, list[ir.Term]] | None:
+        try:
+            body = tuple(self.lit(l) for l in c.body)
+            head = ir.Atom("k_fires", (ir.Var("I"),) + tuple(self.term(a) for a in c.head.args[1:]))
+        except _NoShape:
+            return None
+        if not any(isinstance(l, ir.AtomLit) and not l.negated for l in body):
+            return None
+        return CClause(head, body, c.key, c.span, c.role), self.consts
+
+
+class _NoShape(Exception):
+    pass
 
 
 def _lit_vars(l: ir.Literal):

@@ -13,6 +13,7 @@ so a repeated symbolic state costs a dictionary lookup.
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 from collections import OrderedDict
@@ -28,7 +29,7 @@ from .checker import Checked, check
 from .compiler import Candidate, Program, compile_kb
 from .domain import PrimitiveCall
 from .errors import EngineError, StateError
-from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom, name_anonymous, partial_text
+from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom, index_clauses, name_anonymous, partial_text
 from .syntax import kb_from_modules, load_modules
 
 IDENT_RE = re.compile(r"[a-z_][A-Za-z0-9_']*\Z")
@@ -60,6 +61,7 @@ def symbol_to_value(s: clingo.Symbol) -> Any:
     return str(s)
 
 
+@functools.lru_cache(maxsize=1 << 16)
 def fact_to_asp(fact: tuple) -> str:
     if not fact or not isinstance(fact[0], str) or not IDENT_RE.match(fact[0]):
         raise StateError(f"a fact is [predicate, args...] with a lowercase predicate name, got {list(fact)!r}")
@@ -263,6 +265,10 @@ class Engine:
         self.fact_keys = {n: s.key for n, s in sigs.items() if s.kind == "raw"}
         self.field_keys = {n: s.key for n, s in sigs.items() if s.kind in ("field", "builtin")}
         self.derived_keys = {n: s.key for n, s in sigs.items()}
+        self.input_preds = set(self.fact_keys) | {"prev"}
+        self.persisted = sorted(n for n in self.field_names if n != "did")
+        self.by_head = index_clauses(self.program.clauses)
+        self.named_clauses = [name_anonymous(c) for c in self.program.clauses]
         self.cache: OrderedDict = OrderedDict()
         self.cache_size = cache_size
         self.stats = {"decisions": 0, "cache_hits": 0, "solves": 0}
@@ -298,22 +304,15 @@ class Engine:
                 raise StateError(f"{what} {fact_to_asp(f)}: argument {v!r} must be a {t} symbol, not an int ({sig.key})")
 
     # -------------------------------------------------------- solving
-    def _solve(self, facts_text: str) -> list[clingo.Symbol]:
+    def _ground(self, facts_text: str) -> clingo.Control:
         ctl = clingo.Control(["--warn=none"], logger=lambda c, m: None)
         with clingo.ast.ProgramBuilder(ctl) as b:
             for s in self._stms:
                 b.add(s)
         ctl.add("base", [], facts_text)
         ctl.ground([("base", [])])
-        out: list[clingo.Symbol] = []
-        with ctl.solve(yield_=True) as h:
-            for m in h:
-                out = list(m.symbols(atoms=True))
-                break
-            else:
-                raise EngineError("the compiled program has no answer set (this is a compiler bug)")
         self.stats["solves"] += 1
-        return out
+        return ctl
 
     def decide(self, state: State, *, why_not: bool = False, validate: bool = True) -> Decision:
         self.stats["decisions"] += 1
@@ -327,53 +326,44 @@ class Engine:
             self.validate(state)
         lines = [fact_to_asp(f) + "." for f in state.facts]
         lines += [f"prev({fact_to_asp(f)})." for f in state.prev]
-        symbols = self._solve("\n".join(lines))
-        fact_syms = {fact_to_symbol(f) for f in state.facts}
-        fact_syms |= {clingo.Function("prev", [fact_to_symbol(f)]) for f in state.prev}
-        decision = self._decide_from(symbols, fact_syms, why_not)
+        ctl = self._ground("\n".join(lines))
+        decision = self._decide_from(Model(ctl, self.input_preds), why_not)
         self.cache[key] = decision
         if len(self.cache) > self.cache_size:
             self.cache.popitem(last=False)
         return decision
 
-    def _decide_from(self, symbols: list[clingo.Symbol], fact_symbols: set[clingo.Symbol], why_not: bool) -> Decision:
-        facts = set()
-        fired: list[tuple[Candidate, clingo.Symbol, clingo.Symbol, clingo.Symbol]] = []
+    def _decide_from(self, model: Model, why_not: bool) -> Decision:
+        if any(not a.is_fact for a in model.ctl.symbolic_atoms.by_signature("k_win", 3)):  # pragma: no cover
+            raise EngineError("the grounder left candidate actions undecided; the program is not stratified")
+        winners = [(self.candidates[s.arguments[0].number], s.arguments[1], s.arguments[2]) for s in model.lookup("k_win", 3)]
         fields = []
-        tasks, tdone = set(), set()
-        for s in symbols:
-            if s.name == "k_fires" and len(s.arguments) == 3:
-                fired.append((self.candidates[s.arguments[0].number], s.arguments[1], s.arguments[2], s))
-            elif s.name in self.field_names and s.name != "did":
-                fields.append(symbol_to_fact(s))
-            elif s.name == "k_task":
-                tasks.add((s.arguments[0], s.arguments[1]))
-            elif s.name == "k_tdone":
-                tdone.add((s.arguments[0], s.arguments[1]))
-        facts = fact_symbols
-        model = Model(symbols, facts)
-        fired.sort(key=lambda x: (-x[0].priority, x[0].order, x[0].index, x[1], x[2]))
-        fired_view = tuple((c.key, str(a), c.priority) for c, a, _s, _f in fired)
-        prover = Prover(self.program.clauses, model, self.fact_keys, self.field_keys, self.derived_keys)
-        if tasks and tasks <= tdone and not fired:
-            status = "done"
-        else:
-            status = "action" if fired else ("done" if tasks and tasks <= tdone else "none")
-        if status != "action":
-            wn = self._why_not(model, None, prover) if True else ()
+        for name in self.persisted:
+            arity = len(self.checked.signatures[name].types)
+            fields.extend(symbol_to_fact(s) for s in model.lookup(name, arity))
+        tasks = {tuple(s.arguments) for s in model.lookup("k_task", 2)}
+        tdone = {tuple(s.arguments) for s in model.lookup("k_tdone", 2)}
+        prover = Prover(self.by_head, model, self.fact_keys, self.field_keys, self.derived_keys)
+        fired_view: tuple = ()
+        if why_not:
+            fired = [(self.candidates[s.arguments[0].number], s.arguments[1]) for s in model.lookup("k_fires", 3)]
+            fired.sort(key=lambda x: (-x[0].priority, x[0].order, x[0].index))
+            fired_view = tuple((c.key, str(a), c.priority) for c, a in fired)
+        if not winners:
+            status = "done" if tasks and tasks <= tdone else "none"
+            wn = self._why_not(model, None, prover)
             return Decision(status, why_not=wn, fired=fired_view, fields=tuple(sorted(fields, key=str)))
-        cand, action, skill_args, atom = fired[0]
-        clause = None
+        # k_win holds the best-ranked candidate's instances, sorted in clingo's symbol order
+        cand, action, skill_args = winners[0]
+        atom = clingo.Function("k_fires", [clingo.Number(cand.index), action, skill_args])
         proof = None
         sub = {}
         for ci in cand.clauses:
-            c = name_anonymous(self.program.clauses[ci])
-            found = prover.best_with(c, atom)
+            found = prover.best_with(self.named_clauses[ci], atom)
             if found is not None:
                 proof, sub = found
-                clause = c
                 break
-        if proof is None or clause is None:  # pragma: no cover - every fired atom has a support
+        if proof is None:  # pragma: no cover - every fired atom has a support
             raise EngineError(f"no support found for {atom}")
         root = ProofNode(str(action), cand.key, "action", proof.children, proof.where)
         calls = self._bind_skill(cand, skill_args)
@@ -439,7 +429,7 @@ class Engine:
     def _why_not(self, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
         self._model = model
         out = []
-        fired_ids = {int(s.arguments[0].number) for s in model.lookup("k_fires", 3)}
+        fired_ids = {s.arguments[0].number for s in model.lookup("k_fires", 3)}
         for cand in self.program.candidates:
             if winner is not None and not (-cand.priority, cand.order) < (-winner.priority, winner.order):
                 continue

@@ -69,23 +69,44 @@ class ProofNode:
 
 
 class Model:
-    """True atoms of one answer set, indexed by predicate and arity."""
+    """The true atoms of a ground stratified program, read lazily from clingo.
 
-    def __init__(self, symbols: Iterable[clingo.Symbol], facts: set[clingo.Symbol]):
-        self.atoms: dict[tuple[str, int], list[clingo.Symbol]] = {}
-        self.true: set[clingo.Symbol] = set()
-        self.facts = facts
-        for s in symbols:
-            self.true.add(s)
-            if s.name == "prev" and len(s.arguments) == 1 and s.arguments[0].type == clingo.SymbolType.Function:
-                inner = s.arguments[0]
-                self.atoms.setdefault(("prev:" + inner.name, len(inner.arguments)), []).append(inner)
-            self.atoms.setdefault((s.name, len(s.arguments)), []).append(s)
-        for v in self.atoms.values():
-            v.sort()
+    After grounding, every true atom of a stratified program is a fact of
+    ``ctl.symbolic_atoms``; atoms are converted to Python only per signature, on demand.
+    ``inputs`` are the predicates given as state facts (S0 raw facts and ``prev``).
+    """
+
+    def __init__(self, ctl, inputs: set[str]):
+        self.ctl = ctl
+        self.inputs = inputs
+        self._sig: dict[tuple[str, int], list[clingo.Symbol]] = {}
+        self._prev: dict[tuple[str, int], list[clingo.Symbol]] | None = None
+
+    def _by_signature(self, pred: str, arity: int) -> list[clingo.Symbol]:
+        key = (pred, arity)
+        out = self._sig.get(key)
+        if out is None:
+            out = sorted(a.symbol for a in self.ctl.symbolic_atoms.by_signature(pred, arity) if a.is_fact)
+            self._sig[key] = out
+        return out
 
     def lookup(self, pred: str, arity: int, prev: bool = False) -> list[clingo.Symbol]:
-        return self.atoms.get((("prev:" if prev else "") + pred, arity), [])
+        if not prev:
+            return self._by_signature(pred, arity)
+        if self._prev is None:
+            self._prev = {}
+            for s in self._by_signature("prev", 1):
+                inner = s.arguments[0]
+                if inner.type == clingo.SymbolType.Function:
+                    self._prev.setdefault((inner.name, len(inner.arguments)), []).append(inner)
+        return self._prev.get((pred, arity), [])
+
+    def holds(self, sym: clingo.Symbol) -> bool:
+        a = self.ctl.symbolic_atoms[sym]
+        return a is not None and a.is_fact
+
+    def is_input(self, sym: clingo.Symbol) -> bool:
+        return sym.name in self.inputs and self.holds(sym)
 
 
 # ------------------------------------------------------------------ terms
@@ -235,7 +256,7 @@ def _filter(l: ir.Literal, model: Model, sub: Sub) -> list[Sub]:
                     return []
             return [sub]
         target = clingo.Function("prev", [g]) if l.prev else g
-        return [] if target in model.true else [sub]
+        return [] if model.holds(target) else [sub]
     assert isinstance(l, ir.Cmp)
     left = _aggregate(l.left, model, sub) if isinstance(l.left, ir.Aggregate) else evaluate(l.left, sub)
     right = _aggregate(l.right, model, sub) if isinstance(l.right, ir.Aggregate) else evaluate(l.right, sub)
@@ -298,8 +319,21 @@ def join(body: tuple[ir.Literal, ...], model: Model, sub: Sub, limit: int = JOIN
     if blocked is not None:
         return [], blocked
     for l in positives:
-        cands = model.lookup(l.atom.pred, l.atom.arity, l.prev)
         nxt = []
+        ground = all(not (set(v.name for v in ir.term_vars(a)) - bound) and not _has_anon_arg(a) for a in l.atom.args)
+        if ground:  # every argument is bound: membership tests instead of a scan
+            for s in frontier:
+                g = ground_atom(l.atom, s)
+                if g is not None and model.holds(clingo.Function("prev", [g]) if l.prev else g):
+                    nxt.append(s)
+            frontier = nxt
+            if not frontier:
+                return [], l
+            blocked = flush(False)
+            if blocked is not None:
+                return [], blocked
+            continue
+        cands = model.lookup(l.atom.pred, l.atom.arity, l.prev)
         for s in frontier:
             for sym in cands:
                 r = unify_args(l.atom.args, sym.arguments, s)
@@ -328,11 +362,9 @@ def atom_text(sym: clingo.Symbol) -> str:
 
 
 class Prover:
-    def __init__(self, clauses: list[CClause], model: Model, fact_keys: dict[str, str], field_keys: dict[str, str], pred_keys: dict[str, str] | None = None):
+    def __init__(self, by_head: dict[tuple[str, int], list[CClause]], model: Model, fact_keys: dict[str, str], field_keys: dict[str, str], pred_keys: dict[str, str] | None = None):
         self.pred_keys = pred_keys or {}
-        self.by_head: dict[tuple[str, int], list[CClause]] = {}
-        for c in clauses:
-            self.by_head.setdefault((c.head.pred, c.head.arity), []).append(name_anonymous(c))
+        self.by_head = by_head  # see index_clauses()
         self.model = model
         self.fact_keys = fact_keys  # raw predicate -> S0 key
         self.field_keys = field_keys  # field predicate -> L0 key
@@ -341,10 +373,10 @@ class Prover:
     def leaf(self, sym: clingo.Symbol) -> ProofNode | None:
         if sym.name == "prev" and len(sym.arguments) == 1:
             inner = sym.arguments[0]
-            if sym in self.model.facts:
+            if self.model.is_input(sym):
                 return ProofNode(f"prev {pretty(inner)}", self.field_keys.get(inner.name, f"L0.field.{inner.name}"), "prev")
             return None
-        if sym in self.model.facts:
+        if self.model.is_input(sym):
             return ProofNode(str(sym), self.fact_keys.get(sym.name, f"S0.raw.{sym.name}"), "fact")
         return None
 
@@ -426,6 +458,15 @@ class Prover:
                 if kids is not None:
                     return ProofNode(str(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else ""), sub
         return None
+
+
+def index_clauses(clauses: list[CClause]) -> dict[tuple[str, int], list[CClause]]:
+    """The logical clauses by head signature, with positive ``_`` named (built once per engine)."""
+    by_head: dict[tuple[str, int], list[CClause]] = {}
+    for c in clauses:
+        if c.logical:
+            by_head.setdefault((c.head.pred, c.head.arity), []).append(name_anonymous(c))
+    return by_head
 
 
 def _args_text(s: clingo.Symbol) -> str:

@@ -291,10 +291,10 @@ def compile_term(t: ir.Term) -> Fn:
     if isinstance(t, ir.Func):
         name = t.name
         fns = [compile_term(a) for a in t.args]
-        if not _vars_of(t) and not any(isinstance(a, ir.Var) for a in t.args):
-            v = fns_v = tuple(f({}) for f in fns)
-            if None not in fns_v:
-                val = (name, *v)
+        if not _vars_of(t) and not _has_anon_var(t):
+            folded = tuple(f({}) for f in fns)
+            if None not in folded:
+                val = (name, *folded)
                 return lambda env: val
 
         def func(env: Env) -> Any:
@@ -386,7 +386,7 @@ def _invert(t: ir.Term, v: Any, env: Env) -> bool:
 
 # ------------------------------------------------------------------ plans
 
-POS, NEG, CMP, ASSIGN, AGG = range(5)
+POS, NEG, CMP, ASSIGN, AGG, NEGX = range(6)
 
 
 @dataclass
@@ -454,6 +454,8 @@ def build_plan(body: Iterable[ir.Literal], bound: Iterable[str] = (), outside: I
     def ready(l: ir.Literal) -> tuple | None:
         if isinstance(l, ir.AtomLit):  # negative
             if _lit_outside_vars(l) <= bound:
+                if any(_has_anon_var(a) for a in l.atom.args):  # `not p(X, _)`: no p(X, anything)
+                    return (NEGX,) + _match_spec(l, bound)
                 return (NEG, _pkey(l.atom, l.prev), tuple(compile_term(a) for a in l.atom.args))
             return None
         assert isinstance(l, ir.Cmp)
@@ -526,23 +528,24 @@ def agg_terms_outside(agg: ir.Aggregate) -> set[str]:
     return {v.name for v in ir.term_vars_many(agg.terms)}
 
 
-def _pos_step(l: ir.AtomLit, bound: set[str]) -> tuple:
+def _match_spec(l: ir.AtomLit, bound: set[str]) -> tuple:
+    """(pred key, index positions, their value functions, the other positions to match)."""
     keypos, keyfns, rest = [], [], []
-    seen = set(bound)
     for i, a in enumerate(l.atom.args):
         if isinstance(a, ir.Var) and a.anonymous:
             continue
-        vs = _vars_of(a)
-        if vs <= seen and not _has_anon_var(a):
+        if _vars_of(a) <= bound and not _has_anon_var(a):
             keypos.append(i)
             keyfns.append(compile_term(a))
         elif isinstance(a, ir.Var):
-            rest.append((i, a.name, None))  # bind
-            seen.add(a.name)
+            rest.append((i, a.name, None))  # bind (or check a repeated variable)
         else:
             rest.append((i, None, a))  # structural / inverse match
-            seen |= vs
-    return (POS, _pkey(l.atom, l.prev), tuple(keypos), tuple(keyfns), tuple(rest), l.atom.arity)
+    return (_pkey(l.atom, l.prev), tuple(keypos), tuple(keyfns), tuple(rest))
+
+
+def _pos_step(l: ir.AtomLit, bound: set[str]) -> tuple:
+    return (POS,) + _match_spec(l, bound)
 
 
 def _has_anon_var(t: ir.Term) -> bool:
@@ -644,6 +647,32 @@ class _Cand:
     step: str | None = None
 
 
+def _candidates(rel: dict, index: dict | None, keyfns: tuple, env: Env):
+    if index is None:
+        return rel
+    key = []
+    for f in keyfns:
+        v = f(env)
+        if v is None:
+            return ()
+        key.append(v)
+    return index.get(tuple(key), ())
+
+
+def _match_rest(rest: tuple, tup: tuple, env: Env) -> Env | None:
+    e2 = dict(env)
+    for i, var, term in rest:
+        if var is not None:
+            have = e2.get(var)
+            if have is None:
+                e2[var] = tup[i]
+            elif have != tup[i]:
+                return None
+        elif not _match(term, tup[i], e2):
+            return None
+    return e2
+
+
 class _Run:
     """One decision: lazily evaluated strata and candidates over one state."""
 
@@ -708,47 +737,28 @@ class _Run:
             kind = step[0]
             nxt: list[Env] = []
             if kind == POS:
-                _, pkey, keypos, keyfns, rest, _arity = step
+                _, pkey, keypos, keyfns, rest = step
                 rel = m.tuples(pkey)
                 if not rel:
                     return []
-                if keypos:
-                    index = m.index(pkey, keypos)
+                index = m.index(pkey, keypos) if keypos else None
                 for e in frontier:
-                    if keypos:
-                        key = []
-                        for f in keyfns:
-                            v = f(e)
-                            if v is None:
-                                break
-                            key.append(v)
-                        else:
-                            cands = index.get(tuple(key), ())
-                        if len(key) != len(keyfns):
-                            continue
-                    else:
-                        cands = rel
-                    for tup in cands:
+                    for tup in _candidates(rel, index, keyfns, e):
                         if max_level is not None and rel[tup] > max_level:
                             continue
                         if not rest:
                             nxt.append(e)
                             continue
-                        e2 = dict(e)
-                        ok = True
-                        for i, var, term in rest:
-                            if var is not None:
-                                have = e2.get(var)
-                                if have is None:
-                                    e2[var] = tup[i]
-                                elif have != tup[i]:
-                                    ok = False
-                                    break
-                            elif not _match(term, tup[i], e2):
-                                ok = False
-                                break
-                        if ok:
+                        e2 = _match_rest(rest, tup, e)
+                        if e2 is not None:
                             nxt.append(e2)
+            elif kind == NEGX:
+                _, pkey, keypos, keyfns, rest = step
+                rel = m.tuples(pkey)
+                index = m.index(pkey, keypos) if keypos and rel else None
+                for e in frontier:
+                    if not rel or not any(_match_rest(rest, tup, e) is not None for tup in _candidates(rel, index, keyfns, e)):
+                        nxt.append(e)
             elif kind == NEG:
                 _, pkey, fns = step
                 rel = m.tuples(pkey)
@@ -894,7 +904,7 @@ class _Run:
     # ---------------------------------------------------- candidates
     def instances(self, c: _Cand) -> list[tuple[Any, tuple, Env]]:
         """Distinct (action value, skill argument values, witness env) proposed by a candidate."""
-        got = self.inst.get(c.key)
+        got = self.inst.get(id(c))
         if got is not None:
             return got
         out: list = []
@@ -916,7 +926,7 @@ class _Run:
             seeds = [dict(zip(params, args)) for args, (_d, cur, _s) in info.items() if cur == c.step]
             if seeds:
                 out = self._solutions(c, seeds)
-        self.inst[c.key] = out
+        self.inst[id(c)] = out
         return out
 
     def _solutions(self, c: _Cand, seeds: list[Env]) -> list:
@@ -947,9 +957,18 @@ class _Run:
         return [(a, s, env) for (a, s), env in seen.items()]
 
     # ---------------------------------------------------- proofs
-    def prove_plan(self, plan: _Plan, env: Env, out: set[str]) -> None:
+    def prove_plan(self, plan: _Plan, env: Env, out: set[str], max_level: int | None = None) -> None:
         for pred, args, prev in plan.positives:
-            tup = tuple(compile_term(a)(env) for a in args)
+            pkey = ("prev:" + pred) if prev else pred
+            rel = self.m.tuples(pkey)
+            if all(not _has_anon_var(a) for a in args):
+                tup = tuple(compile_term(a)(env) for a in args)
+            else:
+                tup = next(
+                    t for t in rel
+                    if (max_level is None or rel[t] <= max_level)
+                    and all(_match(a, v, dict(env)) for a, v in zip(args, t))
+                )
             self.prove_atom(pred, tup, prev, out)
 
     def prove_atom(self, pred: str, tup: tuple, prev: bool, out: set[str]) -> None:
@@ -980,7 +999,7 @@ class _Run:
             head_fns = [compile_term(a) for a in head.args]
             for sol in self.solve(plan, env, max_level=level - 1):
                 if tuple(f(sol) for f in head_fns) == tup:
-                    self.prove_plan(plan, sol, out)
+                    self.prove_plan(plan, sol, out, level - 1)
                     return
         raise ReferenceError(f"no well-founded support for {text}")
 
