@@ -163,7 +163,7 @@ _EXTRA_COMMANDS: list = []
 
 def _register_extras() -> None:
     if not _EXTRA_COMMANDS:
-        from . import commands  # noqa: F401  (registers run, ablate, domains)
+        from . import commands, commands_edit  # noqa: F401  (register run, ablate, apply, verify, ledger, ...)
 
 
 def main(argv: list[str] | None = None) -> int:

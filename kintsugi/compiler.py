@@ -193,21 +193,22 @@ class Compiler:
         for i, (name, m) in enumerate(c.monitors.items()):
             self.prog.monitor_ids[name] = i
             self.add(ir.Atom("k_trig", (ir.Int(i),)), m.trigger, m.key, m.span, "trigger")
+        for rec in c.recoveries.values():
+            mid = self.prog.monitor_ids[rec.monitor]
+            body = [_lit("k_trig", ir.Int(mid))] + list(rec.guard)
+            self.rule_cands[rec.name] = [self.candidate(rec, rec.name, "recovery", rec.priority, rec.action, [body], rec.span, rec.key)]
+        # protected scopes (after the recovery rules: a scope may name a recovery rule)
+        for name, m in c.monitors.items():
+            mid = self.prog.monitor_ids[name]
             for pname in m.protect:
-                target = c.rules.get(pname) or c.recoveries.get(pname)
                 for cand in self.rule_cands.get(pname, []):
                     self.add(
-                        ir.Atom("k_supp", (ir.Int(i),)),
+                        ir.Atom("k_supp", (ir.Int(mid),)),
                         [_lit("k_fires", ir.Int(cand), ir.Var("_"), ir.Var("_"))],
                         m.key,
                         m.span,
                         "suppress",
                     )
-                del target
-        for rec in c.recoveries.values():
-            mid = self.prog.monitor_ids[rec.monitor]
-            body = [_lit("k_trig", ir.Int(mid))] + list(rec.guard)
-            self.rule_cands[rec.name] = [self.candidate(rec, rec.name, "recovery", rec.priority, rec.action, [body], rec.span, rec.key)]
         for name, m in c.monitors.items():
             mid = self.prog.monitor_ids[name]
             gate = [_lit("k_supp", ir.Int(mid), negated=True)]

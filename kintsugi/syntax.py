@@ -27,7 +27,13 @@ def grammar_text() -> str:
 
 @functools.lru_cache(maxsize=1)
 def _parser() -> lark.Lark:
-    return lark.Lark(grammar_text(), parser="lalr", propagate_positions=True, maybe_placeholders=True)
+    return lark.Lark(
+        grammar_text(),
+        parser="lalr",
+        propagate_positions=True,
+        maybe_placeholders=True,
+        start=["start", "fragment_body", "fragment_steps", "fragment_calls"],
+    )
 
 
 def _span(file: str, meta) -> Span:
@@ -343,6 +349,15 @@ class _ToIR(Transformer):
     def start(self, items):
         return list(items)
 
+    def fragment_body(self, items):
+        return items[0]
+
+    def fragment_steps(self, items):
+        return tuple(items)
+
+    def fragment_calls(self, items):
+        return tuple(items)
+
 
 # ------------------------------------------------------------------ syntax errors
 
@@ -441,7 +456,7 @@ def parse_text(text: str, file: str = "<kb>") -> ir.Module:
     tree = None
     for _ in range(MAX_SYNTAX_ERRORS):
         try:
-            tree = _parser().parse(work)
+            tree = _parser().parse(work, start="start")
             break
         except lark.exceptions.UnexpectedInput as err:
             diagnostics.append(_syntax_diagnostic(file, text, err))
@@ -486,6 +501,24 @@ def parse_fragment(text: str, file: str = "<fragment>") -> list:
     if module.includes or module.name:
         raise KBSyntaxError([Diagnostic("syntax", "a fragment may hold entries only (no `kb` or `include`)", Span(file, 1, 1, 1, 2))])
     return list(module.entries)
+
+
+def parse_part(text: str, what: str, file: str = "<payload>"):
+    """Parse a fragment that is not a whole entry: ``body`` (literals), ``steps`` (task
+    steps) or ``calls`` (primitive calls of a skill)."""
+    start = {"body": "fragment_body", "steps": "fragment_steps", "calls": "fragment_calls"}[what]
+    sources = SourceCache()
+    sources.add(file, text)
+    try:
+        tree = _parser().parse(text, start=start)
+    except lark.exceptions.UnexpectedInput as err:
+        raise KBSyntaxError([_syntax_diagnostic(file, text, err)], sources) from None
+    try:
+        return _ToIR(file).transform(tree)
+    except lark.exceptions.VisitError as err:
+        if not isinstance(err.orig_exc, ValueError):
+            raise
+        raise KBSyntaxError([Diagnostic("syntax", str(err.orig_exc), Span(file, 1, 1, 1, 2))], sources) from None
 
 
 def load_modules(path: str | Path) -> list[ir.Module]:

@@ -1,0 +1,200 @@
+"""The verifier gate: a candidate KB is accepted only if
+
+    it type-checks,  M_protect(K') >= M_protect(K),  and
+    M_focus(K') > M_focus(K)  or  (M_focus(K') == M_focus(K) and H_focus(K') > H_focus(K))
+
+with the health branch disabled when no health metric is declared. Gates run in this
+order and the first that fails classifies the rejection: ``apply_failed`` (does not
+type-check), ``execution_failed`` (smoke episodes: the KB loads, rules fire, actions
+bind), ``focused_failed``, ``regression_failed``.
+
+Metrics come from per-episode records whose success is the environment's own signal.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from . import ir
+from .checker import check
+from .domain import EpisodeSpec
+from .engine import Engine
+from .errors import KBError, KintsugiError
+from .registry import get_domain
+from .runner import EpisodeRecord, run_bank, run_episode
+from .syntax import format_kb
+
+#: declared health metrics: higher is better, computed from per-episode records
+HEALTH_METRICS: dict[str, Callable[[list[EpisodeRecord]], float]] = {
+    "steps": lambda rs: -sum(r.steps for r in rs) / max(1, len(rs)),
+    "solved_steps": lambda rs: -sum(r.steps for r in rs if r.success) / max(1, sum(r.success for r in rs)),
+    "invalid_actions": lambda rs: -sum(r.invalid_actions for r in rs) / max(1, len(rs)),
+    "recovery_firings": lambda rs: -sum(r.recovery_firings for r in rs) / max(1, len(rs)),
+}
+FOCUS_METRICS = ("success",)
+
+
+@dataclass(frozen=True)
+class Bank:
+    """A named set of episodes: domain + bank name (episode ids/seeds and horizon come from it)."""
+
+    domain: str
+    name: str
+    limit: int | None = None
+
+    def specs(self) -> list[EpisodeSpec]:
+        specs = get_domain(self.domain).episodes(self.name)
+        return specs[: self.limit] if self.limit else specs
+
+
+@dataclass
+class Metrics:
+    bank: str
+    solved: int
+    total: int
+    health: float | None = None
+    mean_steps: float | None = None
+    invalid_actions: int = 0
+    recovery_firings: int = 0
+    failed_ids: list[str] = field(default_factory=list)
+
+    @property
+    def success(self) -> int:
+        return self.solved
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def measure(records: list[EpisodeRecord], bank: str, health: str | None) -> Metrics:
+    solved = [r for r in records if r.success]
+    return Metrics(
+        bank=bank,
+        solved=len(solved),
+        total=len(records),
+        health=HEALTH_METRICS[health](records) if health else None,
+        mean_steps=round(sum(r.steps for r in solved) / len(solved), 3) if solved else None,
+        invalid_actions=sum(r.invalid_actions for r in records),
+        recovery_firings=sum(r.recovery_firings for r in records),
+        failed_ids=[r.episode_id for r in records if not r.success],
+    )
+
+
+def accepts(protect_old: int, protect_new: int, focus_old: int, focus_new: int, health_old: float | None, health_new: float | None) -> tuple[bool, str]:
+    """The acceptance rule, exactly; returns (accepted, rejection reason or '')."""
+    if focus_new > focus_old:
+        focus_ok = True
+    elif focus_new == focus_old and health_old is not None and health_new is not None and health_new > health_old:
+        focus_ok = True
+    else:
+        focus_ok = False
+    if not focus_ok:
+        return False, "focused_failed"
+    if protect_new < protect_old:
+        return False, "regression_failed"
+    return True, ""
+
+
+@dataclass
+class Verdict:
+    accepted: bool
+    reason: str  # "" when accepted, else apply_failed | execution_failed | focused_failed | regression_failed
+    message: str = ""
+    focus_before: Metrics | None = None
+    focus_after: Metrics | None = None
+    protect_before: Metrics | None = None
+    protect_after: Metrics | None = None
+    eval_episodes: int = 0
+
+    def as_dict(self) -> dict:
+        return {
+            "accepted": self.accepted,
+            "reason": self.reason,
+            "message": self.message,
+            "focus_before": self.focus_before.as_dict() if self.focus_before else None,
+            "focus_after": self.focus_after.as_dict() if self.focus_after else None,
+            "protect_before": self.protect_before.as_dict() if self.protect_before else None,
+            "protect_after": self.protect_after.as_dict() if self.protect_after else None,
+            "eval_episodes": self.eval_episodes,
+        }
+
+    def render(self) -> str:
+        head = "ACCEPTED" if self.accepted else f"REJECTED ({self.reason})"
+        lines = [f"verdict: {head}"]
+        if self.message:
+            lines.append(f"  {self.message}")
+        for label, a, b in (("focus", self.focus_before, self.focus_after), ("protect", self.protect_before, self.protect_after)):
+            if a is not None and b is not None:
+                h = f", health {a.health:.3f} -> {b.health:.3f}" if a.health is not None and b.health is not None else ""
+                lines.append(f"  {label:<8} {a.bank}: solved {a.solved}/{a.total} -> {b.solved}/{b.total}{h}")
+        lines.append(f"  evaluation episodes: {self.eval_episodes}")
+        return "\n".join(lines)
+
+
+class Verifier:
+    """Runs the gates for one domain; caches the metrics of KB versions it has seen."""
+
+    def __init__(self, domain: str, focus: Bank, protect: Bank, *, health: str | None = None, smoke: int = 3, workers: int = 1):
+        if health is not None and health not in HEALTH_METRICS:
+            raise KintsugiError(f"unknown health metric {health!r} (known: {', '.join(HEALTH_METRICS)})")
+        self.domain = domain
+        self.focus = focus
+        self.protect = protect
+        self.health = health
+        self.smoke = smoke
+        self.workers = workers
+        self._cache: dict[tuple[str, str], tuple[Metrics, int]] = {}
+
+    def _evaluate(self, kb: ir.KB, bank: Bank) -> tuple[Metrics, int]:
+        text = format_kb(kb)
+        key = (text, bank.name)
+        if key in self._cache:
+            return self._cache[key][0], 0
+        specs = bank.specs()
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "kb.kb"
+            path.write_text(text, encoding="utf-8")
+            records = run_bank(self.domain, specs, str(path), workers=self.workers, progress=False)
+        m = measure(records, bank.name, self.health)
+        self._cache[key] = (m, len(specs))
+        return m, len(specs)
+
+    def smoke_gate(self, kb: ir.KB) -> str:
+        """'' when n focus episodes run: the KB loads, rules fire, actions bind; else a message."""
+        engine = Engine(check(kb))
+        domain = get_domain(self.domain)
+        for spec in self.focus.specs()[: self.smoke]:
+            rec = run_episode(engine, domain, spec)
+            if rec.error:
+                return f"episode {spec.episode_id}: {rec.error}"
+            if rec.steps == 0 and not rec.success:
+                return f"episode {spec.episode_id}: no rule fired on the first state"
+        return ""
+
+    def verify(self, base: ir.KB, candidate: ir.KB) -> Verdict:
+        try:
+            check(candidate)
+        except KBError as e:
+            return Verdict(False, "apply_failed", e.render())
+        episodes = 0
+        try:
+            msg = self.smoke_gate(candidate)
+        except KintsugiError as e:
+            msg = str(e)
+        episodes += self.smoke
+        if msg:
+            return Verdict(False, "execution_failed", msg, eval_episodes=episodes)
+        fb, n1 = self._evaluate(base, self.focus)
+        fa, n2 = self._evaluate(candidate, self.focus)
+        pb, n3 = self._evaluate(base, self.protect)
+        pa, n4 = self._evaluate(candidate, self.protect)
+        episodes += n1 + n2 + n3 + n4
+        ok, reason = accepts(pb.solved, pa.solved, fb.solved, fa.solved, fb.health, fa.health)
+        message = {
+            "focused_failed": "the focused bank did not improve" + (" (nor did the declared health metric at equal success)" if self.health else ""),
+            "regression_failed": "the protected bank regressed",
+        }.get(reason, "")
+        return Verdict(ok, reason, message, fb, fa, pb, pa, episodes)
