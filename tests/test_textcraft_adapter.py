@@ -296,3 +296,37 @@ def test_baseline_solves(domain, item):
 
 def test_baseline_registered(domain):
     assert domain.baselines()["recursive_crafter"] is run_baseline
+
+
+# --------------------------------------------------------------------------- the policy KB (needs the engine)
+
+
+@pytest.fixture(scope="module")
+def engine(domain):
+    engine_mod = pytest.importorskip("kintsugi.engine")
+    kb = domain.default_kb()
+    if kb is None:
+        pytest.skip("kb/textcraft/textcraft.kb not found")
+    return engine_mod.Engine.from_file(kb)
+
+
+@pytest.mark.parametrize("item", ["crafting_table", "painting"])
+def test_kb_policy_solves(domain, engine, item):
+    from kintsugi.runner import run_episode
+
+    rec = run_episode(engine, domain, _spec_for(domain, item), keep_log=False)
+    assert rec.success and rec.error is None and rec.invalid_actions == 0 and rec.steps <= 12
+
+
+def test_kb_monitor_checks_inventory_after_a_refused_craft(domain, engine):
+    from kintsugi.engine import State
+
+    env = domain.make_env(_spec_for(domain, "crafting_table"))
+    obs = env.reset()
+    first = engine.decide(State.of(obs.facts, ()))
+    assert first.status == "action" and first.rule_key == "L4.rule.GetLeaf"
+    refused = env.execute(_cmd("craft 1 crafting table using 4 oak planks"))  # nothing held yet
+    assert refused.invalid
+    nxt = engine.decide(State.of(refused.observation.facts, first.fields))
+    assert nxt.action == "check_inventory" and nxt.rule_key == "L5.monitor.craft_refused"
+    assert nxt.calls == (PrimitiveCall("command", ("inventory",)),)
