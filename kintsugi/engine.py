@@ -268,6 +268,7 @@ class Engine:
         self.input_preds = set(self.fact_keys) | {"prev"}
         self.persisted = sorted(n for n in self.field_names if n != "did")
         self.by_head = index_clauses(self.program.clauses)
+        self._facts: dict[clingo.Symbol, tuple] = {}
         self.named_clauses = [name_anonymous(c) for c in self.program.clauses]
         self.cache: OrderedDict = OrderedDict()
         self.cache_size = cache_size
@@ -314,9 +315,12 @@ class Engine:
         self.stats["solves"] += 1
         return ctl
 
-    def decide(self, state: State, *, why_not: bool = False, validate: bool = True) -> Decision:
+    def decide(self, state: State, *, why_not: bool = False, validate: bool = True, trace: bool = True) -> Decision:
+        """Decide one state. ``trace=False`` skips the proof (the action, rule and skill call
+        are the same; effects then show unbound precondition variables); rollouts use it
+        and rebuild traces only for the episodes they report."""
         self.stats["decisions"] += 1
-        key = (state.facts, state.prev, why_not)
+        key = (state.facts, state.prev, why_not, trace)
         hit = self.cache.get(key)
         if hit is not None:
             self.cache.move_to_end(key)
@@ -327,20 +331,20 @@ class Engine:
         lines = [fact_to_asp(f) + "." for f in state.facts]
         lines += [f"prev({fact_to_asp(f)})." for f in state.prev]
         ctl = self._ground("\n".join(lines))
-        decision = self._decide_from(Model(ctl, self.input_preds), why_not)
+        decision = self._decide_from(Model(ctl, self.input_preds), why_not, trace)
         self.cache[key] = decision
         if len(self.cache) > self.cache_size:
             self.cache.popitem(last=False)
         return decision
 
-    def _decide_from(self, model: Model, why_not: bool) -> Decision:
+    def _decide_from(self, model: Model, why_not: bool, trace: bool = True) -> Decision:
         if any(not a.is_fact for a in model.ctl.symbolic_atoms.by_signature("k_win", 3)):  # pragma: no cover
             raise EngineError("the grounder left candidate actions undecided; the program is not stratified")
         winners = [(self.candidates[s.arguments[0].number], s.arguments[1], s.arguments[2]) for s in model.lookup("k_win", 3)]
         fields = []
         for name in self.persisted:
             arity = len(self.checked.signatures[name].types)
-            fields.extend(symbol_to_fact(s) for s in model.lookup(name, arity))
+            fields.extend(self._fact(s) for s in model.lookup(name, arity))
         tasks = {tuple(s.arguments) for s in model.lookup("k_task", 2)}
         tdone = {tuple(s.arguments) for s in model.lookup("k_tdone", 2)}
         prover = Prover(self.by_head, model, self.fact_keys, self.field_keys, self.derived_keys)
@@ -356,16 +360,22 @@ class Engine:
         # k_win holds the best-ranked candidate's instances, sorted in clingo's symbol order
         cand, action, skill_args = winners[0]
         atom = clingo.Function("k_fires", [clingo.Number(cand.index), action, skill_args])
-        proof = None
+        root = None
         sub = {}
-        for ci in cand.clauses:
-            found = prover.best_with(self.named_clauses[ci], atom)
-            if found is not None:
-                proof, sub = found
-                break
-        if proof is None:  # pragma: no cover - every fired atom has a support
-            raise EngineError(f"no support found for {atom}")
-        root = ProofNode(str(action), cand.key, "action", proof.children, proof.where)
+        if trace:
+            proof = None
+            for ci in cand.clauses:
+                found = prover.best_with(self.named_clauses[ci], atom)
+                if found is not None:
+                    proof, sub = found
+                    break
+            if proof is None:  # pragma: no cover - every fired atom has a support
+                raise EngineError(f"no support found for {atom}")
+            root = ProofNode(str(action), cand.key, "action", proof.children, proof.where)
+        else:
+            for p, a in zip(cand.action.args, action.arguments):
+                if isinstance(p, ir.Var):
+                    sub[p.name] = a
         calls = self._bind_skill(cand, skill_args)
         effects = self._effects(cand, sub)
         action_fact = symbol_to_fact(clingo.Function("did", [action]))
@@ -387,6 +397,15 @@ class Engine:
             fields=tuple(sorted(fields, key=str)),
             action_fact=action_fact,
         )
+
+    def _fact(self, s: clingo.Symbol) -> tuple:
+        """symbol_to_fact, memoised: persisted fields repeat from step to step."""
+        f = self._facts.get(s)
+        if f is None:
+            if len(self._facts) > 200_000:
+                self._facts.clear()
+            f = self._facts[s] = symbol_to_fact(s)
+        return f
 
     def _bind_skill(self, cand: Candidate, skill_args: clingo.Symbol) -> tuple[PrimitiveCall, ...]:
         skill = self.checked.skills[cand.skill]

@@ -45,9 +45,12 @@ class EpisodeRecord:
 
 
 def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: bool = True, save_states: str | None = None) -> EpisodeRecord:
+    """Roll one episode out. Decisions are taken without proofs (the choice is the same);
+    when the episode fails and ``keep_log`` is set, every step is decided again with its
+    proof trace (and why-not on the last state) for the failure report."""
     t0 = time.perf_counter()
     engine_s = env_s = 0.0
-    log: list[dict] = []
+    steps: list[tuple[State, dict]] = []
     rec = EpisodeRecord(spec.episode_id, spec.family, False, 0)
     env = None
     try:
@@ -59,18 +62,16 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
         for step in range(spec.horizon):
             t = time.perf_counter()
             state = State.of(obs.facts, prev)
-            decision = engine.decide(state, validate=step == 0)
+            decision = engine.decide(state, validate=step == 0, trace=False)
             engine_s += time.perf_counter() - t
             entry: dict[str, Any] = {"step": step, "status": decision.status}
             if save_states:
                 folder = Path(save_states) / spec.episode_id.replace("/", "_")
                 folder.mkdir(parents=True, exist_ok=True)
                 (folder / f"step_{step:03d}.json").write_text(json.dumps(state.to_json(), indent=1) + "\n", encoding="utf-8")
+            steps.append((state, entry))
             if decision.status != "action":
                 rec.no_action = decision.status == "none"
-                if keep_log:
-                    entry["why_not"] = [w.to_dict() for w in engine.decide(State.of(obs.facts, prev), why_not=True).why_not]
-                    log.append(entry)
                 break
             if decision.rule_key and decision.rule_key.startswith("L5."):
                 rec.recovery_firings += 1
@@ -79,15 +80,7 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
             env_s += time.perf_counter() - t
             rec.steps += 1
             rec.invalid_actions += int(result.invalid)
-            if keep_log:
-                entry.update(
-                    rule=decision.rule_key,
-                    action=decision.action,
-                    calls=[c.render() for c in decision.calls],
-                    feedback=result.feedback,
-                    trace=decision.trace.to_dict() if decision.trace else None,
-                )
-                log.append(entry)
+            entry.update(rule=decision.rule_key, action=decision.action, calls=[c.render() for c in decision.calls], feedback=result.feedback)
             prev = decision.fields
             obs = result.observation
             if result.success:
@@ -100,12 +93,29 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
     finally:
         if env is not None:
             env.close()
-    rec.wall_s = time.perf_counter() - t0
     rec.engine_s = engine_s
     rec.env_s = env_s
-    if not rec.success:
-        rec.steps_log = log
+    if not rec.success and keep_log:
+        rec.steps_log = _explain_steps(engine, steps)
+    rec.wall_s = time.perf_counter() - t0
     return rec
+
+
+def _explain_steps(engine: Engine, steps: list[tuple[State, dict]]) -> list[dict]:
+    """Proof traces for every step, and why-not information for the last one."""
+    out = []
+    for i, (state, entry) in enumerate(steps):
+        entry = dict(entry)
+        try:
+            d = engine.decide(state, why_not=i == len(steps) - 1)
+            entry["trace"] = d.trace.to_dict() if d.trace else None
+            if d.why_not:
+                entry["why_not"] = [w.to_dict() for w in d.why_not]
+            entry["state"] = state.to_json()
+        except KintsugiError as e:
+            entry["error"] = str(e)
+        out.append(entry)
+    return out
 
 
 # ------------------------------------------------------------------ banks
