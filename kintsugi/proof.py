@@ -80,6 +80,7 @@ class Model:
         self.ctl = ctl
         self.inputs = inputs
         self._sig: dict[tuple[str, int], list[clingo.Symbol]] = {}
+        self._args: dict[clingo.Symbol, tuple[clingo.Symbol, ...]] = {}
         self._prev: dict[tuple[str, int], list[clingo.Symbol]] | None = None
 
     def _by_signature(self, pred: str, arity: int) -> list[clingo.Symbol]:
@@ -89,6 +90,14 @@ class Model:
             out = sorted(a.symbol for a in self.ctl.symbolic_atoms.by_signature(pred, arity) if a.is_fact)
             self._sig[key] = out
         return out
+
+    def args(self, sym: clingo.Symbol) -> tuple[clingo.Symbol, ...]:
+        """``sym.arguments``, memoised (each access through the C API builds new objects)."""
+        a = self._args.get(sym)
+        if a is None:
+            a = tuple(sym.arguments)
+            self._args[sym] = a
+        return a
 
     def lookup(self, pred: str, arity: int, prev: bool = False) -> list[clingo.Symbol]:
         if not prev:
@@ -236,12 +245,13 @@ def _aggregate(agg: ir.Aggregate, model: Model, sub: Sub) -> clingo.Symbol | Non
             tuples.add(vals)
     if agg.fn == "count":
         return clingo.Number(len(tuples))
-    nums = [t[0].number for t in tuples if t[0].type == clingo.SymbolType.Number]  # type: ignore[union-attr]
-    if agg.fn == "sum":
-        return clingo.Number(sum(nums))
-    if not nums:
+    if agg.fn == "sum":  # clingo's #sum ignores non-integer weights
+        return clingo.Number(sum(t[0].number for t in tuples if t[0].type == clingo.SymbolType.Number))  # type: ignore[union-attr]
+    # #min/#max range over every symbol, in clingo's symbol order; empty sets give #sup/#inf
+    firsts = [t[0] for t in tuples]
+    if not firsts:
         return clingo.Supremum if agg.fn == "min" else clingo.Infimum
-    return clingo.Number(min(nums) if agg.fn == "min" else max(nums))
+    return min(firsts) if agg.fn == "min" else max(firsts)  # type: ignore[type-var]
 
 
 def _filter(l: ir.Literal, model: Model, sub: Sub) -> list[Sub]:
@@ -262,7 +272,7 @@ def _filter(l: ir.Literal, model: Model, sub: Sub) -> list[Sub]:
     right = _aggregate(l.right, model, sub) if isinstance(l.right, ir.Aggregate) else evaluate(l.right, sub)
     if l.op == "=":
         if left is None and isinstance(l.left, ir.Var) and right is not None:
-            return [{**sub, l.left.name: right}] if right.type == clingo.SymbolType.Number or not isinstance(l.right, ir.Aggregate) else []
+            return [{**sub, l.left.name: right}]
         if right is None and isinstance(l.right, ir.Var) and left is not None:
             return [{**sub, l.right.name: left}]
     if left is None or right is None:
@@ -336,7 +346,7 @@ def join(body: tuple[ir.Literal, ...], model: Model, sub: Sub, limit: int = JOIN
         cands = model.lookup(l.atom.pred, l.atom.arity, l.prev)
         for s in frontier:
             for sym in cands:
-                r = unify_args(l.atom.args, sym.arguments, s)
+                r = unify_args(l.atom.args, model.args(sym), s)
                 if r is not None:
                     nxt.append(r)
                     if len(nxt) > limit:
@@ -368,7 +378,9 @@ class Prover:
         self.model = model
         self.fact_keys = fact_keys  # raw predicate -> S0 key
         self.field_keys = field_keys  # field predicate -> L0 key
-        self.memo: dict[tuple[clingo.Symbol, int], ProofNode | None] = {}
+        self.proven: dict[clingo.Symbol, tuple[int, ProofNode]] = {}
+        self.failed: dict[clingo.Symbol, int] = {}
+        self._solutions: dict[tuple[int, clingo.Symbol], list[Sub]] = {}
 
     def leaf(self, sym: clingo.Symbol) -> ProofNode | None:
         if sym.name == "prev" and len(sym.arguments) == 1:
@@ -381,43 +393,53 @@ class Prover:
         return None
 
     def prove(self, sym: clingo.Symbol, depth: int) -> ProofNode | None:
+        """A proof of ``sym`` of height <= depth, or None. Successes are memoised with their
+        height and failures with the depth they failed at, so iterative deepening never
+        repeats work it has already done."""
         leaf = self.leaf(sym)
         if leaf is not None:
             return leaf
         if depth <= 0:
             return None
-        key = (sym, depth)
-        if key in self.memo:
-            return self.memo[key]
-        self.memo[key] = None
-        result = None
+        have = self.proven.get(sym)
+        if have is not None and have[0] <= depth:
+            return have[1]
+        if self.failed.get(sym, 0) >= depth:
+            return None
+        self.failed[sym] = depth  # guards against cycles while this atom is being proven
         for clause in self.by_head.get((sym.name, len(sym.arguments)), []):
-            result = self.prove_with(clause, sym, depth)
-            if result is not None:
-                break
-        self.memo[key] = result
-        return result
+            for sub in self.solutions(clause, sym):
+                found = self.children(clause, sub, depth - 1)
+                if found is not None:
+                    kids, height = found
+                    node = ProofNode(pretty(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else "")
+                    self.proven[sym] = (height + 1, node)
+                    del self.failed[sym]
+                    return node
+        return None
 
     def solutions(self, clause: CClause, sym: clingo.Symbol) -> list[Sub]:
+        key = (id(clause), sym)
+        cached = self._solutions.get(key)
+        if cached is not None:
+            return cached
         seed: Sub = {}
-        for t, s in zip(clause.head.args, sym.arguments):
+        out: list[Sub] = []
+        for t, s in zip(clause.head.args, self.model.args(sym)):
             if isinstance(t, (ir.Var, ir.Func)) or const_symbol(t) is not None:
                 r = unify(t, s, seed)
                 if r is None:
-                    return []
+                    self._solutions[key] = out
+                    return out
                 seed = r
         frontier, _ = join(clause.body, self.model, seed)
-        return [s for s in frontier if ground_atom(clause.head, s) == sym]
+        out = [s for s in frontier if ground_atom(clause.head, s) == sym]
+        self._solutions[key] = out
+        return out
 
-    def prove_with(self, clause: CClause, sym: clingo.Symbol, depth: int) -> ProofNode | None:
-        for sub in self.solutions(clause, sym):
-            kids = self.children(clause, sub, depth - 1)
-            if kids is not None:
-                return ProofNode(pretty(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else "")
-        return None
-
-    def children(self, clause: CClause, sub: Sub, depth: int) -> list[ProofNode] | None:
+    def children(self, clause: CClause, sub: Sub, depth: int) -> tuple[list[ProofNode], int] | None:
         kids: list[ProofNode] = []
+        height = 0
         for l in clause.body:
             if isinstance(l, ir.AtomLit) and not l.negated:
                 g = ground_atom(l.atom, sub)
@@ -428,6 +450,8 @@ class Prover:
                 if node is None:
                     return None
                 kids.append(node)
+                have = self.proven.get(target)
+                height = max(height, have[0] if have is not None else 0)
             elif isinstance(l, ir.AtomLit):
                 g = ground_atom(l.atom, sub)
                 shown = pretty(g) if g is not None else partial_text(l.atom, sub)
@@ -435,7 +459,7 @@ class Prover:
                 kids.append(ProofNode(text, self._pred_key(l.atom.pred, l.prev, clause.key), "absent"))
             elif isinstance(l, ir.Cmp):
                 kids.append(ProofNode(_ground_cmp(l, sub, self.model), clause.key, "compare"))
-        return kids
+        return kids, height
 
     def _pred_key(self, pred: str, prev: bool, default: str) -> str:
         if prev:
@@ -451,12 +475,13 @@ class Prover:
         return None
 
     def best_with(self, clause: CClause, sym: clingo.Symbol, max_depth: int = 64) -> tuple[ProofNode, Sub] | None:
+        """The minimum-height proof of ``sym`` through one given clause, with its substitution."""
         subs = self.solutions(clause, sym)
         for d in range(0, max_depth):
             for sub in subs:
-                kids = self.children(clause, sub, d)
-                if kids is not None:
-                    return ProofNode(str(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else ""), sub
+                found = self.children(clause, sub, d)
+                if found is not None:
+                    return ProofNode(str(sym), clause.key, "derived", tuple(found[0]), str(clause.span) if clause.span.line else ""), sub
         return None
 
 
