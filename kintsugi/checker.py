@@ -267,7 +267,8 @@ class Checker:
                     if isinstance(side, ir.Aggregate):
                         self.aggregate(side, scope)
                 ordered = lit.op not in ("=", "!=")
-                if ordered:
+                if ordered and any(isinstance(s, (ir.BinOp, ir.Neg, ir.Int)) or self._infer(s, scope) == "int" for s in (lit.left, lit.right)):
+                    # arithmetic order; symbols of one type are ordered too (clingo's symbol order)
                     for side in (lit.left, lit.right):
                         if not isinstance(side, ir.Aggregate):
                             self.term_type(side, "int", scope)
@@ -300,7 +301,9 @@ class Checker:
     def _infer(self, t: ir.Term, scope: _Scope) -> str:
         if isinstance(t, ir.Var):
             return scope.types.get(t.name, "any")
-        if isinstance(t, (ir.Int, ir.BinOp, ir.Neg, ir.Aggregate)):
+        if isinstance(t, ir.Aggregate):
+            return "int" if t.fn in ("count", "sum") else "any"
+        if isinstance(t, (ir.Int, ir.BinOp, ir.Neg)):
             return "int"
         if isinstance(t, ir.Str):
             return "str"
