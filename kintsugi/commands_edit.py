@@ -114,6 +114,27 @@ def cmd_ledger(args) -> int:
     return 0
 
 
+def cmd_evolve(args) -> int:
+    from .harness.editors import make_editor
+    from .harness.loop import evolve
+
+    run_dir = args.run_dir or Path("runs") / f"evolve-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
+    result = evolve(
+        args.domain, args.kb, make_editor(args.editor), focus=args.focus, protect=args.protect, run_dir=run_dir,
+        rounds=args.rounds, health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit,
+    )
+    print(json.dumps({"run_dir": str(result.run_dir), "final_focus": list(result.final_focus), "budget": result.budget}, indent=2))
+    return 0
+
+
+def cmd_export(args) -> int:
+    from .gate import load_kb
+    from .harness.export import export_markdown
+
+    sys.stdout.write(export_markdown(load_kb(args.kb)))
+    return 0
+
+
 def register(add) -> None:
     sp = add("apply", "apply one KBDiff (JSON) to a KB; print the new canonical KB or write it atomically", cmd_apply)
     sp.add_argument("kb")
@@ -143,6 +164,16 @@ def register(add) -> None:
     sp.add_argument("--ledger", required=True, help="SQLite ledger file")
     sp.add_argument("--name", help="KB name in the ledger (default: file stem)")
     verifier_args(sp)
+
+    sp = add("evolve", "the editing loop: verify, summarize, propose one KBDiff, gate it; repeat", cmd_evolve)
+    sp.add_argument("--kb", required=True, help="starting KB (e.g. kb/<domain>/scaffold.kb)")
+    sp.add_argument("--editor", required=True, help="litellm:<model> | replay:<proposals.jsonl> | mock:<responses.jsonl>")
+    sp.add_argument("--rounds", type=int, default=20)
+    sp.add_argument("--run-dir", help="sandbox run directory (default runs/evolve-...)")
+    verifier_args(sp)
+
+    sp = add("export", "print a paper-readable Markdown export of a KB grouped by layer", cmd_export)
+    sp.add_argument("kb")
 
     add("diff-schema", "print the JSON Schema of a KBDiff (with the operation vocabulary)", cmd_schema)
 

@@ -45,10 +45,10 @@ OPERATIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "add_precondition": (("L3",), "append literals to an operator's `pre`; payload: literals"),
     "remove_precondition": (("L3",), "remove literals from an operator's `pre`; payload: literals, exactly as written"),
     "add_effect": (("L3",), "append literals to an operator's `eff`; payload: literals"),
-    "add_policy_schema": (("L4",), "add several policy rules at once; payload: DSL text of the rules"),
+    "add_policy_schema": (("L4",), "add a group of policy rules, with the L0/L1 predicates and thresholds they introduce; payload: DSL text"),
     "add_monitor": (("L5",), "add a monitor; payload: `monitor name when ... recover ... .`"),
     "add_recovery_rule": (("L5",), "add a recovery rule; payload: `recovery Name for monitor priority N when ... do ... .`"),
-    "add_task_schema": (("L7",), "add a task schema; payload: `task name(P: t) when ... step ... done ... .`"),
+    "add_task_schema": (("L7",), "add one task schema, with the rules its steps name and the predicates they introduce; payload: `task name(P: t) when ... step ... done ... .`"),
     "update_decomposition": (("L7",), "replace a task's steps; payload: `step s : Rule until ... step t : do act(P)`"),
     "add_terminal_condition": (("L7",), "set a task's `done` condition; payload: literals"),
     "update_source_metadata": (("S0",), "change the doc string of an S0 entry (never a signature); payload: {\"doc\": str}"),
@@ -60,11 +60,13 @@ ADD_KINDS = {
     "add_rule": ("rule",),
     "add_skill": ("skill",),
     "add_operator_schema": ("operator",),
-    "add_policy_schema": ("rule",),
+    "add_policy_schema": ("rule", "field", "ground", "pred", "threshold"),
     "add_monitor": ("monitor",),
     "add_recovery_rule": ("recovery",),
-    "add_task_schema": ("task",),
+    "add_task_schema": ("task", "rule", "field", "ground", "pred", "threshold"),
 }
+#: a schema bundles entries; it must hold this kind (once for a task schema, at least once for a policy)
+SCHEMA_ANCHOR = {"add_policy_schema": "rule", "add_task_schema": "task"}
 
 
 class KBDiff(BaseModel):
@@ -192,14 +194,21 @@ def apply(kb: ir.KB, diff: KBDiff) -> tuple[ir.KB, Audit]:
         new = _syntax(parse_fragment, diff, _text(diff), f"<{diff.op}>")
         if not new:
             raise _fail("the payload holds no entry", diff)
-        if diff.op != "add_policy_schema" and len(new) != 1:
+        anchor = SCHEMA_ANCHOR.get(diff.op)
+        if anchor is None and len(new) != 1:
             raise _fail(f"the payload must hold exactly one entry, it holds {len(new)}", diff)
+        if anchor is not None:
+            anchors = [e for e in new if e.kind == anchor]
+            if not anchors or (anchor == "task" and len(anchors) != 1):
+                raise _fail(f"{diff.op} needs {'exactly one' if anchor == 'task' else 'at least one'} {anchor} entry", diff)
+            if not any(e.key == diff.key for e in anchors):
+                raise _fail(f"the payload's {anchor} entries do not include {diff.key}", diff)
         for e in new:
             if e.kind not in ADD_KINDS[diff.op]:
                 raise _fail(f"{diff.op} adds {'/'.join(ADD_KINDS[diff.op])} entries, the payload holds a {e.kind}", diff)
             if e.key in index:
                 raise _fail(f"{e.key} already exists; edit it instead of adding it again", diff)
-        if diff.op != "add_policy_schema" and new[0].key != diff.key:
+        if anchor is None and new[0].key != diff.key:
             raise _fail(f"the payload defines {new[0].key}, not {diff.key}", diff)
         entries.extend(new)
         after = "\n".join(e.dsl() for e in new)

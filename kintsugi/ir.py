@@ -694,6 +694,10 @@ class Module:
     name: str | None = None
     includes: tuple[Include, ...] = ()
     entries: tuple[AnyEntry, ...] = ()
+    #: comment lines before the header, before entry i (index -> lines), and after the last entry
+    preamble: tuple[str, ...] = field(default=(), compare=False)
+    comments: dict = field(default_factory=dict, compare=False)
+    trailing: tuple[str, ...] = field(default=(), compare=False)
 
 
 @dataclass(frozen=True)

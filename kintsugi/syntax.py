@@ -492,7 +492,52 @@ def parse_text(text: str, file: str = "<kb>") -> ir.Module:
             includes.append(item)
         else:
             entries.append(item)
-    return ir.Module(file, name, tuple(includes), tuple(entries))
+    preamble, comments, trailing = _collect_comments(text, name is not None or bool(includes), items)
+    return ir.Module(file, name, tuple(includes), tuple(entries), preamble, comments, trailing)
+
+
+def _collect_comments(text: str, has_head: bool, items: list) -> tuple[tuple[str, ...], dict, tuple[str, ...]]:
+    """Comment lines between statements, so the formatter can keep them.
+
+    Only whole lines between statements are kept; a comment inside an entry is dropped
+    by ``kintsugi fmt`` (documented in docs/DSL.md)."""
+    lines = text.splitlines()
+    spans = []
+    for item in items:
+        span = item.span if not isinstance(item, tuple) else None
+        spans.append(span)
+
+    def gap(start: int, end: int) -> list[str]:  # 1-based lines start..end-1
+        return [lines[i - 1].rstrip() for i in range(max(1, start), min(end, len(lines) + 1)) if lines[i - 1].strip()]
+
+    preamble: list[str] = []
+    comments: dict[int, tuple[str, ...]] = {}
+    prev_end = 1
+    entry_index = 0
+    first_entry = True
+    for item, span in zip(items, spans):
+        start = span.line if span is not None and span.line else None
+        if isinstance(item, tuple) or isinstance(item, ir.Include):
+            if start is None:  # the header carries no span: find it
+                for i, l in enumerate(lines, 1):
+                    if l.strip().startswith("kb ") and i >= prev_end:
+                        start = i
+                        break
+            if start is not None:
+                got = gap(prev_end, start)
+                if first_entry and not preamble and entry_index == 0:
+                    preamble = got
+                prev_end = (span.end_line if span is not None and span.end_line else start) + 1
+            continue
+        if start is not None:
+            got = gap(prev_end, start)
+            if got:
+                comments[entry_index] = tuple(got)
+            prev_end = (span.end_line or start) + 1
+        entry_index += 1
+        first_entry = False
+    trailing = tuple(gap(prev_end, len(lines) + 1))
+    return tuple(preamble), comments, trailing
 
 
 def parse_fragment(text: str, file: str = "<fragment>") -> list:
@@ -587,22 +632,29 @@ _ORDER_HINT = "// S0 source . L0 grounding . L1 predicates . L2 ontology . L3 op
 def format_module(module: ir.Module) -> str:
     """Canonical text of one file: entries keep their order (order is tie-break semantics)."""
     parts: list[str] = []
+    head = list(module.preamble)
     if module.name:
-        parts.append(f"kb {module.name}.")
+        head.append(f"kb {module.name}.")
+    if head:
+        parts.append("\n".join(head))
     if module.includes:
         parts.append("\n".join(i.dsl() for i in module.includes))
     prev_layer = None
     chunk: list[str] = []
-    for e in module.entries:
+    for i, e in enumerate(module.entries):
         text = e.dsl()
+        notes = module.comments.get(i, ())
         multiline = "\n" in text
-        if chunk and (e.layer != prev_layer or multiline or "\n" in chunk[-1]):
+        if chunk and (e.layer != prev_layer or multiline or "\n" in chunk[-1] or notes):
             parts.append("\n".join(chunk))
             chunk = []
+        chunk.extend(notes)
         chunk.append(text)
         prev_layer = e.layer
     if chunk:
         parts.append("\n".join(chunk))
+    if module.trailing:
+        parts.append("\n".join(module.trailing))
     return "\n\n".join(parts) + "\n"
 
 

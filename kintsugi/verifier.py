@@ -147,6 +147,8 @@ class Verifier:
         self.smoke = smoke
         self.workers = workers
         self._cache: dict[tuple[str, str], tuple[Metrics, int]] = {}
+        #: per-episode records of every (KB text, bank) evaluated, for failure summaries
+        self.records: dict[tuple[str, str], list[EpisodeRecord]] = {}
 
     def _evaluate(self, kb: ir.KB, bank: Bank) -> tuple[Metrics, int]:
         text = format_kb(kb)
@@ -160,6 +162,7 @@ class Verifier:
             records = run_bank(self.domain, specs, str(path), workers=self.workers, progress=False)
         m = measure(records, bank.name, self.health)
         self._cache[key] = (m, len(specs))
+        self.records[key] = records
         return m, len(specs)
 
     def smoke_gate(self, kb: ir.KB) -> str:

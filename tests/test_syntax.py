@@ -110,3 +110,12 @@ def test_missing_include_is_a_kb_error(tmp_path):
     with pytest.raises(KBSyntaxError) as e:
         load_modules(tmp_path / "a.kb")
     assert "cannot read" in e.value.render()
+
+
+def test_formatter_keeps_comments_between_entries():
+    src = "// about the KB\nkb k.\n\n// the raw fact\nraw r(int).\n/* block\n   comment */\nraw s.\n// the end\n"
+    out = format_module(parse_text(src, "c.kb"))
+    for line in ("// about the KB", "// the raw fact", "/* block", "   comment */", "// the end"):
+        assert line in out
+    assert out.index("// the raw fact") < out.index("raw r(int).") < out.index("/* block") < out.index("raw s.")
+    assert format_module(parse_text(out, "c.kb")) == out

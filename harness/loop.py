@@ -1,0 +1,174 @@
+"""The agentic editing loop: Verify -> Summarize -> Localize -> Propose -> Apply -> Verify.
+
+One typed KBDiff per round; the gate (kintsugi.gate) decides and the ledger records every
+decision. The deployed KB lives in the sandbox (kb/active.kb) and changes only when the
+gate accepts.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from kintsugi import ir
+from kintsugi.edits import kb_sha, parse_diff
+from kintsugi.errors import DiffError
+from kintsugi.gate import gate, load_kb
+from kintsugi.ledger import Ledger, manifest
+from kintsugi.syntax import format_kb
+from kintsugi.verifier import Bank, Verifier, measure
+
+from .editors import Editor, Round
+from .export import export_markdown
+from .sandbox import Sandbox
+from .summaries import bank_summary
+
+
+@dataclass
+class RoundLog:
+    round: int
+    op: str
+    key: str
+    decision: str
+    reason: str
+    focus_before: int | None
+    focus_after: int | None
+    total: int | None
+    message: str = ""
+
+
+@dataclass
+class EvolveResult:
+    run_dir: Path
+    rounds: list[RoundLog] = field(default_factory=list)
+    curve: list[tuple[int, float]] = field(default_factory=list)  # (accepted edits, focus success rate)
+    budget: dict = field(default_factory=dict)
+    final_focus: tuple[int, int] = (0, 0)
+
+
+def _contract_text(kb: ir.KB) -> str:
+    return "\n".join(e.dsl() for e in kb.entries if e.layer == "S0") + "\n"
+
+
+def evolve(
+    domain: str,
+    scaffold: str | Path,
+    editor: Editor,
+    *,
+    focus: str,
+    protect: str,
+    run_dir: str | Path,
+    rounds: int = 20,
+    health: str | None = None,
+    smoke: int = 3,
+    workers: int = 1,
+    limit: int | None = None,
+    out=sys.stderr,
+) -> EvolveResult:
+    run_dir = Path(run_dir).resolve()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    kb = load_kb(scaffold)
+    verify_cmd = (
+        f"kintsugi verify --domain {domain} --kb kb/active.kb --candidate CANDIDATE.kb --focus {focus} --protect {protect}"
+        + (f" --health {health}" if health else "")
+    )
+    box = Sandbox.create(run_dir, kb, contract=_contract_text(kb), verify_command=verify_cmd)
+    ledger = Ledger(run_dir / "ledger.sqlite")
+    name = f"{domain}"
+    man = manifest(domain=domain, scaffold=str(scaffold), focus=focus, protect=protect, health=health, editor=editor.name, model=editor.model, rounds=rounds)
+    run_id = ledger.start_run(man)
+    verifier = Verifier(domain, Bank(domain, focus, limit), Bank(domain, protect, limit), health=health, smoke=smoke, workers=workers)
+    result = EvolveResult(run_dir)
+
+    def current_records():
+        active = load_kb(box.kb_path)
+        m, _n = verifier._evaluate(active, verifier.focus)
+        return active, m
+
+    def run_verifier() -> str:
+        active = load_kb(box.kb_path)
+        verifier._evaluate(active, verifier.focus)
+        recs = verifier.records[(format_kb(active), verifier.focus.name)]
+        text = bank_summary(recs, focus)
+        return text
+
+    active, m0 = current_records()
+    result.curve.append((0, m0.solved / max(1, m0.total)))
+    print(f"round 0: scaffold {kb_sha(active)[:12]}: focus {focus} solved {m0.solved}/{m0.total}", file=out)
+    accepted = 0
+    feedback = ""
+    for k in range(1, rounds + 1):
+        summary = run_verifier()
+        (run_dir / "summaries" / f"round_{k:03d}.md").write_text(summary, encoding="utf-8")
+        (run_dir / "summaries" / "latest.md").write_text(summary, encoding="utf-8")
+        box.write_vocabulary(load_kb(box.kb_path))
+        proposal = editor.propose(Round(k, box, feedback, run_verifier))
+        if proposal is None:
+            print(f"round {k}: the editor has no more proposals", file=out)
+            break
+        before = verifier._evaluate(load_kb(box.kb_path), verifier.focus)[0]
+        try:
+            diff = parse_diff(proposal if isinstance(proposal, (str, dict)) else json.dumps(proposal))
+        except DiffError as e:
+            base = load_kb(box.kb_path)
+            ledger.init_head(name, kb_sha(base), format_kb(base))
+            pid = ledger.record(
+                name=name, run_id=run_id, diff={"raw": proposal if isinstance(proposal, str) else json.dumps(proposal)},
+                decision="apply_failed", reason="apply_failed", message=str(e), base_sha=kb_sha(base), base_text=format_kb(base),
+            )
+            feedback = f"apply_failed (proposal {pid}): {e}"
+            log = RoundLog(k, "?", "?", "apply_failed", "apply_failed", before.solved, None, before.total, str(e))
+            result.rounds.append(log)
+            print(f"round {k}: unparseable proposal: apply_failed: {str(e)[:200]}", file=out)
+            continue
+        g = gate(box.kb_path, diff, verifier, ledger, name=name, run_id=run_id)
+        after = g.verdict.focus_after.solved if g.verdict and g.verdict.focus_after else None
+        log = RoundLog(k, diff.op, diff.key, g.decision, g.reason, before.solved, after, before.total, g.message)
+        result.rounds.append(log)
+        shown = f"{before.solved}/{before.total} -> {after}/{before.total}" if after is not None else f"{before.solved}/{before.total}"
+        print(f"round {k}: {diff.op} {diff.key}: {g.decision}{' (' + g.reason + ')' if g.reason else ''}; focus {shown}", file=out)
+        if g.decision == "kept":
+            accepted += 1
+            m = g.verdict.focus_after  # type: ignore[union-attr]
+            result.curve.append((accepted, m.solved / max(1, m.total)))
+        elif g.message and g.decision == "apply_failed":
+            print(f"         {g.message.splitlines()[0][:200]}", file=out)
+        feedback = g.feedback()
+    active, mf = current_records()
+    result.final_focus = (mf.solved, mf.total)
+    result.budget = ledger.budget(run_id)
+    man.update(editor_accounting=editor.accounting(), final_sha=kb_sha(active), final_focus={"solved": mf.solved, "total": mf.total}, budget=result.budget, finished=time.time())
+    ledger.update_run(run_id, man)
+    (run_dir / "manifest.json").write_text(json.dumps({"run_id": run_id, **man}, indent=2, sort_keys=True, default=str) + "\n", encoding="utf-8")
+    (run_dir / "budget.json").write_text(json.dumps(result.budget, indent=2) + "\n", encoding="utf-8")
+    (run_dir / "rounds.jsonl").write_text("".join(json.dumps(r.__dict__) + "\n" for r in result.rounds), encoding="utf-8")
+    (run_dir / "final_kb.md").write_text(export_markdown(active), encoding="utf-8")
+    plot_curve(result.curve, run_dir / "success_vs_edits.png", title=f"{domain} cold start: focus {focus}")
+    b = result.budget
+    print(f"final: focus {focus} solved {mf.solved}/{mf.total}", file=out)
+    print(f"{'attempted':>10} {'apply failed':>13} {'verifier rejected':>18} {'accepted':>9} {'eval episodes':>14}", file=out)
+    print(f"{b['attempted']:>10} {b['apply_failed']:>13} {b['verifier_rejected']:>18} {b['accepted']:>9} {b['eval_episodes']:>14}", file=out)
+    return result
+
+
+def plot_curve(curve: list[tuple[int, float]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120)
+    xs = [c[0] for c in curve]
+    ys = [100 * c[1] for c in curve]
+    ax.step(xs, ys, where="post", marker="o")
+    ax.set_xlabel("accepted edits")
+    ax.set_ylabel("focus success (%)")
+    ax.set_ylim(-2, 102)
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
