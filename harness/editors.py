@@ -126,6 +126,8 @@ class LiteLLMEditor(Editor):
         self.temperature = temperature
         if mock_turns is not None:
             self.name = "mock"
+        #: the messages of every round, for the run directory and for tests
+        self.transcripts: list[list[dict]] = []
 
     def _complete(self, messages: list[dict]) -> Any:
         import litellm
@@ -178,6 +180,7 @@ class LiteLLMEditor(Editor):
             {"role": "system", "content": SYSTEM_PROMPT},
             {"role": "user", "content": f"Round {rnd.number}.\nResult of your previous proposal:\n{rnd.feedback or '(none yet)'}\n\nFollow the protocol and submit one diff."},
         ]
+        self.transcripts.append(messages)
         for _turn in range(self.max_turns):
             resp = self._complete(messages)
             if resp is None:

@@ -146,6 +146,8 @@ def evolve(
     (run_dir / "budget.json").write_text(json.dumps(result.budget, indent=2) + "\n", encoding="utf-8")
     (run_dir / "rounds.jsonl").write_text("".join(json.dumps(r.__dict__) + "\n" for r in result.rounds), encoding="utf-8")
     (run_dir / "final_kb.md").write_text(export_markdown(active), encoding="utf-8")
+    if getattr(editor, "transcripts", None):
+        (run_dir / "transcripts.json").write_text(json.dumps(editor.transcripts, indent=1, default=str) + "\n", encoding="utf-8")
     plot_curve(result.curve, run_dir / "success_vs_edits.png", title=f"{domain} cold start: focus {focus}")
     b = result.budget
     print(f"final: focus {focus} solved {mf.solved}/{mf.total}", file=out)
@@ -164,6 +166,9 @@ def plot_curve(curve: list[tuple[int, float]], path: Path, title: str) -> None:
     xs = [c[0] for c in curve]
     ys = [100 * c[1] for c in curve]
     ax.step(xs, ys, where="post", marker="o")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("accepted edits")
     ax.set_ylabel("focus success (%)")
     ax.set_ylim(-2, 102)
