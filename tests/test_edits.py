@@ -34,7 +34,7 @@ def kb():
 
 @pytest.fixture
 def kb_copy(tmp_path):
-    for f in ("kitchen.kb", "kitchen_contract.kb"):
+    for f in ("kitchen.kb", "kitchen_scaffold.kb", "kitchen_contract.kb"):
         shutil.copy(ROOT / "kb/examples" / f, tmp_path / f)
     return tmp_path / "kitchen.kb"
 
@@ -202,7 +202,7 @@ def test_gate_monotonicity_and_rejections_do_not_change_deployment(tmp_path_fact
     with health improving); (3) after a rejected or failing diff the deployed KB and its
     decisions are byte-identical to before."""
     folder = tmp_path_factory.mktemp("gate")
-    for f in ("kitchen.kb", "kitchen_contract.kb"):
+    for f in ("kitchen.kb", "kitchen_scaffold.kb", "kitchen_contract.kb"):
         shutil.copy(ROOT / "kb/examples" / f, folder / f)
     path = folder / "kitchen.kb"
     ledger = Ledger(folder / "ledger.sqlite")
