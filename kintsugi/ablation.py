@@ -3,7 +3,8 @@
 Signatures stay so the KB still type-checks; what goes is the content:
 
 * L0 / L1 / L2 relations lose their clauses (the predicates become empty);
-* L3 operators lose their preconditions and effects (skills stay bound);
+* L3 operators lose their effects and every precondition except the positive ones
+  that bind the skill call's arguments (skills stay bound);
 * L4 rules, L5 monitors and recovery rules, L7 task schemas are removed
   (rules that a task step gated then fire ungated);
 * a key (``L2.relation.spatial_prior``) or a key prefix (``L2.relation.``) empties
@@ -40,7 +41,14 @@ def ablate(kb: ir.KB, layer: str | None = None, keys: tuple[str, ...] = ()) -> i
         if isinstance(e, ir.Relation):
             out.append(replace(e, clauses=()))
         elif isinstance(e, ir.Operator):
-            out.append(replace(e, pre=(), eff=()))
+            # keep only the positive preconditions that bind the skill call's arguments
+            params = {p.var for p in e.params}
+            needed = {v.name for v in ir.term_vars_many(e.skill_args)} - params
+            keep = tuple(
+                l for l in e.pre
+                if isinstance(l, ir.AtomLit) and not l.negated and needed & {v.name for v in ir.term_vars_many(l.atom.args)}
+            )
+            out.append(replace(e, pre=keep, eff=()))
         elif isinstance(e, (ir.Rule, ir.Monitor, ir.Recovery, ir.Task)):
             removed_behaviour.add(e.name)
         elif isinstance(e, ir.Threshold):

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from . import cli
-from .errors import DomainError
+from .errors import DomainError, KBError
 
 
 def _specs(args):
@@ -92,7 +92,12 @@ def cmd_ablate(args) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for label, layer, keys in variants:
             variant = kb if layer is None and not keys else ablate(kb, layer, keys)
-            check(variant)
+            try:
+                check(variant)
+            except KBError as e:
+                print(f"{label}: the ablated KB does not type-check, skipped:\n{e.render()}", file=sys.stderr)
+                rows.append({"variant": label, "solved": None, "total": len(specs), "success_rate": None, "mean_steps": None})
+                continue
             path = Path(tmp) / "variant.kb"
             path.write_text(format_kb(variant), encoding="utf-8")
             t0 = time.perf_counter()
@@ -101,6 +106,9 @@ def cmd_ablate(args) -> int:
             rows.append({"variant": label, **{k: s[k] for k in ("solved", "total", "success_rate", "mean_steps")}})
     print(f"{'variant':<36} {'solved':>8} {'rate':>7} {'mean steps':>10}")
     for r in rows:
+        if r["solved"] is None:
+            print(f"{r['variant']:<36} {'n/a':>8} {'':>7} {'(does not type-check)':>10}")
+            continue
         print(f"{r['variant']:<36} {r['solved']:>4}/{r['total']:<4} {100 * r['success_rate']:>6.1f}% {str(r['mean_steps']):>10}")
     if args.json == "-":
         print(json.dumps(rows, indent=2))
