@@ -227,7 +227,7 @@ def _heat_spec() -> EpisodeSpec:
     pytest.importorskip("alfworld")
     specs = [s for s in alf.DOMAIN().episodes("valid_seen") if s.episode_id == HEAT_GAME]
     assert specs, HEAT_GAME
-    assert Path(specs[0].params["gamefile"]).is_relative_to(root)
+    assert Path(specs[0].params["gamefile"]).resolve().is_relative_to(Path(root).resolve())
     return specs[0]
 
 
@@ -302,9 +302,12 @@ def test_s0_requests_no_privileged_info():
 
 def test_missing_data_folder(monkeypatch, tmp_path):
     monkeypatch.setenv("ALFWORLD_DATA", str(tmp_path / "nowhere"))
-    with pytest.raises(DomainError, match="ALFWorld data not found: set ALFWORLD_DATA") as err:
-        find_data_root(search_from=[tmp_path])
-    assert str(tmp_path / "nowhere") in str(err.value)
+    # the walk up from tmp_path can only fail where no ancestor of it holds shared/data
+    # (CI may place its clone, and shared/ beside it, under the same temporary folder)
+    if not any((p / "shared" / "data" / "alfworld").is_dir() for p in [tmp_path, *tmp_path.parents]):
+        with pytest.raises(DomainError, match="ALFWorld data not found: set ALFWORLD_DATA") as err:
+            find_data_root(search_from=[tmp_path])
+        assert str(tmp_path / "nowhere") in str(err.value)
     with pytest.raises(DomainError, match="has no json_2.1.1"):
         alf.DOMAIN(data_root=tmp_path / "nowhere").episodes("valid_seen")
     with pytest.raises(DomainError, match="json_2.1.1"):

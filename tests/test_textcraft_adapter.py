@@ -136,8 +136,10 @@ def test_missing_data_is_domain_error(domain, monkeypatch, tmp_path):
         domain.episodes("agenteval")
     assert len(domain.episodes("all")) == 544  # needs no data file
     monkeypatch.delenv("KINTSUGI_SHARED_DATA")
-    with pytest.raises(DomainError, match="not found"):
-        A.find_shared_data(starts=[tmp_path])
+    # the walk up from tmp_path can only fail where no ancestor of it holds shared/data
+    if not any((p / "shared" / "data" / "textcraft").is_dir() for p in [tmp_path, *tmp_path.parents]):
+        with pytest.raises(DomainError, match="not found"):
+            A.find_shared_data(starts=[tmp_path])
     assert (A.find_shared_data() / A.ID_FILE).is_file()
 
 
