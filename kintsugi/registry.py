@@ -17,6 +17,7 @@ BUILTIN_DOMAINS = {
     "kitchen": "kintsugi.domains.kitchen",
     "textcraft": "kintsugi.domains.textcraft",
     "alfworld": "kintsugi.domains.alfworld",
+    "metaworld": "kintsugi.domains.metaworld",
 }
 
 
