@@ -32,6 +32,16 @@ def _specs(args):
     return domain, specs, kb
 
 
+def _slug(bank: str) -> str:
+    """A short folder-name form of a bank (game paths and lists become a digest)."""
+    import hashlib
+    import re
+
+    if re.fullmatch(r"[A-Za-z0-9_:.-]{1,40}", bank):
+        return bank.replace(":", "_")
+    return "bank-" + hashlib.sha256(bank.encode()).hexdigest()[:10]
+
+
 def _print_summary(title: str, s: dict) -> None:
     rate = f"{100 * s['success_rate']:.1f}%"
     print(f"{title}: solved {s['solved']}/{s['total']} ({rate}), mean steps {s['mean_steps']}, wall {s.get('wall_s', 0):.1f}s", file=sys.stderr)
@@ -63,7 +73,7 @@ def cmd_run(args) -> int:
             print(f"  wall-time ratio KB/baseline: {summary['wall_s'] / bsum['wall_s']:.2f}x", file=sys.stderr)
     if baselines:
         summary["baselines"] = baselines
-    out_dir = args.out or Path("runs") / f"{args.domain}-{args.bank.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out_dir = args.out or Path("runs") / f"{args.domain}-{_slug(args.bank)}-{time.strftime('%Y%m%d-%H%M%S')}"
     write_records(out_dir, records, summary)
     print(f"records: {out_dir}/episodes.jsonl, failed traces: {out_dir}/failed_traces.jsonl", file=sys.stderr)
     if args.json == "-":

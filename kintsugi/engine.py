@@ -491,8 +491,10 @@ class Engine:
             if lit.prev:
                 key = self.field_keys.get(pred, key)
             op = self.checked.operators.get(cand.operator) if cand.operator else None
+            entry = self.checked.rules.get(cand.name) or self.checked.recoveries.get(cand.name)
+            in_guard = entry is not None and any(isinstance(g, ir.AtomLit) and g.atom.pred == pred and g.negated == lit.negated for g in entry.guard)
             in_pre = op is not None and any(isinstance(p, ir.AtomLit) and p.atom.pred == pred and p.negated == lit.negated for p in op.pre)
-            where = f"precondition of operator {op.name}" if in_pre and op is not None else "guard"
+            where = f"precondition of operator {op.name}" if in_pre and op is not None and not in_guard else "guard"
             reason = f"{where}: no matching atom for" if not lit.negated else f"{where}: this atom holds, so the negation fails:"
             return (lit.dsl(), key, reason)
         return (lit.dsl(), cand.key, "comparison fails:")

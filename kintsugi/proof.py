@@ -280,18 +280,18 @@ def _filter(l: ir.Literal, model: Model, sub: Sub) -> list[Sub]:
     return [sub] if _compare(l.op, left, right) else []
 
 
-def _ready(l: ir.Literal, bound: set[str]) -> bool:
+def _ready(l: ir.Literal, bound: set[str], positives_done: bool = False) -> bool:
     if isinstance(l, ir.Cmp) and l.op == "=":
         sides = [l.left, l.right]
         for a, b in (sides, sides[::-1]):
             if isinstance(a, ir.Var) and not isinstance(b, ir.Aggregate) and {v.name for v in ir.term_vars(b)} <= bound:
                 return True
             if isinstance(a, ir.Var) and isinstance(b, ir.Aggregate):
-                return True
+                return positives_done  # the aggregate's global variables come from the positive literals
     if isinstance(l, ir.Cmp):
         for side in (l.left, l.right):
             if isinstance(side, ir.Aggregate):
-                return False  # aggregates wait for every positive literal
+                return positives_done and _vars(l) <= bound  # aggregates wait for every positive literal
     return _vars(l) <= bound
 
 
@@ -307,10 +307,11 @@ def join(body: tuple[ir.Literal, ...], model: Model, sub: Sub, limit: int = JOIN
     def flush(final: bool) -> ir.Literal | None:
         nonlocal frontier
         progress = True
+        forced = False
         while progress:
             progress = False
             for l in list(others):
-                if _ready(l, bound) or final:
+                if forced or _ready(l, bound, final):
                     others.remove(l)
                     nxt: list[Sub] = []
                     for s in frontier:
@@ -323,6 +324,8 @@ def join(body: tuple[ir.Literal, ...], model: Model, sub: Sub, limit: int = JOIN
                     if not frontier:
                         return l
                     progress = True
+            if final and not progress and others and not forced:
+                forced = progress = True  # what is left never becomes ready: apply it in order
         return None
 
     blocked = flush(False)
@@ -526,11 +529,16 @@ def partial_text(a: ir.Atom, sub: Sub) -> str:
     """An atom with the bound variables filled in (``placed(mug_1, _)``)."""
     if not a.args:
         return a.pred
-    parts = []
-    for t in a.args:
-        v = evaluate(t, sub)
-        parts.append(str(v) if v is not None else t.dsl())
-    return f"{a.pred}({','.join(parts)})"
+    return f"{a.pred}({','.join(_term_text(t, sub) for t in a.args)})"
+
+
+def _term_text(t: ir.Term, sub: Sub) -> str:
+    v = evaluate(t, sub)
+    if v is not None:
+        return str(v)
+    if isinstance(t, ir.Func):
+        return f"{t.name}({','.join(_term_text(x, sub) for x in t.args)})"
+    return t.dsl()
 
 
 def name_anonymous(c: CClause) -> CClause:
