@@ -59,7 +59,8 @@ class MetaWorldDomain(Domain):
         split = options.get("split") or "train"
         if split not in SPLITS:
             raise DomainError(f"unknown split {split!r} (splits: {', '.join(SPLITS)})")
-        n = int(options.get("episodes") or DEFAULT_EPISODES)
+        n = options.get("episodes")
+        n = DEFAULT_EPISODES if n is None else int(n)
         if not 1 <= n <= SPLIT_SIZE:
             raise DomainError(f"episodes per task must be in 1..{SPLIT_SIZE}, got {n}")
         return [
