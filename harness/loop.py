@@ -135,7 +135,8 @@ def evolve(
             m = g.verdict.focus_after  # type: ignore[union-attr]
             result.curve.append((accepted, m.solved / max(1, m.total)))
         elif g.message and g.decision == "apply_failed":
-            print(f"         {g.message.splitlines()[0][:200]}", file=out)
+            for line in _reason_lines(g.message):
+                print(f"         {line}", file=out)
         feedback = g.feedback()
     active, mf = current_records()
     result.final_focus = (mf.solved, mf.total)
@@ -154,6 +155,13 @@ def evolve(
     print(f"{'attempted':>10} {'apply failed':>13} {'verifier rejected':>18} {'accepted':>9} {'eval episodes':>14}", file=out)
     print(f"{b['attempted']:>10} {b['apply_failed']:>13} {b['verifier_rejected']:>18} {b['accepted']:>9} {b['eval_episodes']:>14}", file=out)
     return result
+
+
+def _reason_lines(message: str, limit: int = 3) -> list[str]:
+    """The lines of an applier message that say what is wrong (diagnostics, not the preamble)."""
+    lines = [l for l in message.splitlines() if l.strip()]
+    diags = [l.strip() for l in lines if "error[" in l or l.strip().startswith("= note")]
+    return [l[:200] for l in (diags or lines)[:limit]]
 
 
 def plot_curve(curve: list[tuple[int, float]], path: Path, title: str) -> None:

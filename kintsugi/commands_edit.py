@@ -87,7 +87,8 @@ def cmd_ledger(args) -> int:
     if args.action == "list":
         for p in ledger.proposals(args.run):
             d = p["diff"]
-            print(f"{p['id']:>4}  {_ago(p['created'])}  {p['decision']:<18} {p['reason'] or '':<18} {d['op']:<20} {d['key']}")
+            op, key = (d.get("op", "(unparsed)"), d.get("key", "")) if "raw" not in d else ("(unparsed)", repr(d["raw"])[:40])
+            print(f"{p['id']:>4}  {_ago(p['created'])}  {p['decision']:<18} {p['reason'] or '':<18} {op:<20} {key}")
         for e in ledger.events():
             print(f"   -  {_ago(e['created'])}  {e['kind']:<18} {e['name']:<18} {e['sha'][:12]}  {e['note'] or ''}")
     elif args.action == "show":

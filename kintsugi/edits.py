@@ -32,6 +32,7 @@ LayerName = Literal["S0", "L0", "L1", "L2", "L3", "L4", "L5", "L7"]
 #: operation -> (layers it is admitted on, what it does)
 OPERATIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "add_predicate": (("L0", "L1"), "add a field/ground/target (L0) or pred (L1) entry; payload: its DSL text"),
+    "modify_predicate": (("L0", "L1"), "replace the clauses of an existing L0/L1 relation; payload: the whole entry's DSL text (same key)"),
     "modify_threshold": (("L1",), "set a threshold's value within its declared bounds; payload: {\"value\": int}"),
     "add_rule": (("L4",), "add one policy rule; payload: `rule Name priority N when ... do ...`"),
     "remove_rule": (("L4", "L5"), "remove a rule or recovery rule by key; payload: empty"),
@@ -46,8 +47,8 @@ OPERATIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "remove_precondition": (("L3",), "remove literals from an operator's `pre`; payload: literals, exactly as written"),
     "add_effect": (("L3",), "append literals to an operator's `eff`; payload: literals"),
     "add_policy_schema": (("L4",), "add a group of policy rules, with the L0/L1 predicates and thresholds they introduce; payload: DSL text"),
-    "add_monitor": (("L5",), "add a monitor; payload: `monitor name when ... recover ... .`"),
-    "add_recovery_rule": (("L5",), "add a recovery rule; payload: `recovery Name for monitor priority N when ... do ... .`"),
+    "add_monitor": (("L5",), "add a monitor, with the L0/L1 predicates and thresholds it introduces; payload: `monitor name when ... recover ... .`"),
+    "add_recovery_rule": (("L5",), "add a recovery rule, with the predicates it introduces; payload: `recovery Name for monitor priority N when ... do ... .`"),
     "add_task_schema": (("L7",), "add one task schema, with the rules its steps name and the predicates they introduce; payload: `task name(P: t) when ... step ... done ... .`"),
     "update_decomposition": (("L7",), "replace a task's steps; payload: `step s : Rule until ... step t : do act(P)`"),
     "add_terminal_condition": (("L7",), "set a task's `done` condition; payload: literals"),
@@ -61,12 +62,13 @@ ADD_KINDS = {
     "add_skill": ("skill",),
     "add_operator_schema": ("operator",),
     "add_policy_schema": ("rule", "field", "ground", "pred", "threshold"),
-    "add_monitor": ("monitor",),
-    "add_recovery_rule": ("recovery",),
+    "add_monitor": ("monitor", "field", "ground", "pred", "threshold"),
+    "add_recovery_rule": ("recovery", "field", "ground", "pred", "threshold"),
     "add_task_schema": ("task", "rule", "field", "ground", "pred", "threshold"),
 }
 #: a schema bundles entries; it must hold this kind (once for a task schema, at least once for a policy)
-SCHEMA_ANCHOR = {"add_policy_schema": "rule", "add_task_schema": "task"}
+SCHEMA_ANCHOR = {"add_policy_schema": "rule", "add_task_schema": "task", "add_monitor": "monitor", "add_recovery_rule": "recovery"}
+SINGLE_ANCHOR = {"task", "monitor", "recovery"}
 
 
 class KBDiff(BaseModel):
@@ -199,8 +201,8 @@ def apply(kb: ir.KB, diff: KBDiff) -> tuple[ir.KB, Audit]:
             raise _fail(f"the payload must hold exactly one entry, it holds {len(new)}", diff)
         if anchor is not None:
             anchors = [e for e in new if e.kind == anchor]
-            if not anchors or (anchor == "task" and len(anchors) != 1):
-                raise _fail(f"{diff.op} needs {'exactly one' if anchor == 'task' else 'at least one'} {anchor} entry", diff)
+            if not anchors or (anchor in SINGLE_ANCHOR and len(anchors) != 1):
+                raise _fail(f"{diff.op} needs {'exactly one' if anchor in SINGLE_ANCHOR else 'at least one'} {anchor} entry", diff)
             if not any(e.key == diff.key for e in anchors):
                 raise _fail(f"the payload's {anchor} entries do not include {diff.key}", diff)
         for e in new:
@@ -232,6 +234,12 @@ def apply(kb: ir.KB, diff: KBDiff) -> tuple[ir.KB, Audit]:
             if diff.op == "remove_rule":
                 del entries[i]
                 after = ""
+            elif diff.op == "modify_predicate":
+                new = _syntax(parse_fragment, diff, _text(diff), "<modify_predicate>")
+                if len(new) != 1 or new[0].key != diff.key:
+                    raise _fail(f"the payload must be one entry defining {diff.key}", diff)
+                entries[i] = replace(new[0], annotations=getattr(old, "annotations", ()))
+                after = entries[i].dsl()
             else:
                 entries[i] = _modify(old, diff)
                 after = entries[i].dsl()

@@ -92,6 +92,7 @@ def test_every_operation_has_a_working_example(kb):
         D(op="add_predicate", layer="L1", key="L1.pred.near_goal", payload="pred near_goal(recep) { near_goal(R) :- goal(_, _, R), at(R). }"),
         D(op="add_predicate", layer="L0", key="L0.ground.seen_any", payload="ground seen_any { seen_any :- sees(_, _, _). }"),
         D(op="modify_threshold", layer="L1", key="L1.threshold.patience", payload={"value": 8}),
+        D(op="modify_predicate", layer="L1", key="L1.pred.hands_free", payload="pred hands_free { hands_free :- not held(_, _), not holding(_, _). }"),
         D(op="add_rule", layer="L4", key="L4.rule.Wander", payload="rule Wander priority 1 when rtype_of(R, _) do go(R)."),
         D(op="remove_rule", layer="L5", key="L5.recovery.LookAgain"),
         D(op="modify_rule_guard", layer="L4", key="L4.rule.SearchUnvisited", path="guard", payload="unvisited(R), not closed_seen(R)"),
@@ -106,7 +107,7 @@ def test_every_operation_has_a_working_example(kb):
         D(op="remove_precondition", layer="L3", key="L3.operator.go", payload="not at(R)"),
         D(op="add_effect", layer="L3", key="L3.operator.open", payload="visited(R)"),
         D(op="add_policy_schema", layer="L4", key="L4.rule.A1", payload="rule A1 priority 2 when unvisited(R) do go(R).\nrule A2 priority 3 when unvisited(R) do go(R)."),
-        D(op="add_monitor", layer="L5", key="L5.monitor.idle", payload="monitor idle priority 5 when stall(N), N > 12 recover SearchUnvisited."),
+        D(op="add_monitor", layer="L5", key="L5.monitor.idle", payload="threshold idle_steps = 12 in [4, 30].\nmonitor idle priority 5 when stall(N), N > idle_steps recover SearchUnvisited."),
         D(op="add_recovery_rule", layer="L5", key="L5.recovery.Retry", payload="recovery Retry for stuck priority 36 when unvisited(R) do go(R)."),
         D(op="add_task_schema", layer="L7", key="L7.task.tidy", payload="task tidy(T: otype, D: recep) when goal(place, T, D)\n  step fetch : GrabTarget\n  done seen(_, T, D)."),
         D(op="update_decomposition", layer="L7", key="L7.task.place_task", payload="step fetch : GrabTarget until held(_, T) step go : TransportToGoal until at(D) step deliver : DepositAtGoal"),
@@ -117,7 +118,8 @@ def test_every_operation_has_a_working_example(kb):
     covered = set()
     base = kb
     for d in examples:
-        target = base if d.key not in needs_skill else apply(base, examples[7])[0]
+        add_skill = next(x for x in examples if x.op == "add_skill")
+        target = base if d.key not in needs_skill else apply(base, add_skill)[0]
         new, audit = apply(target, d)
         check(new)
         covered.add(d.op)
