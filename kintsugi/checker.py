@@ -291,7 +291,7 @@ class Checker:
         bound = set()
         for lit in agg.body:
             if isinstance(lit, ir.AtomLit) and not lit.negated:
-                bound |= {v.name for v in _atom_vars(lit.atom)}
+                bound |= _binding_vars(lit.atom, self.thresholds)
         self.safety_of(agg.body, set(scope.types) | bound, "aggregate", agg.span, local=True)
         for t in agg.terms:
             for v in ir.term_vars(t):
@@ -328,7 +328,7 @@ class Checker:
         bound = set(bound_outside)
         for lit in body:
             if isinstance(lit, ir.AtomLit) and not lit.negated:
-                bound |= {v.name for v in _atom_vars(lit.atom)}
+                bound |= _binding_vars(lit.atom, self.thresholds)
             elif isinstance(lit, ir.Cmp) and isinstance(lit.right, ir.Aggregate) and isinstance(lit.left, ir.Var) and lit.op == "=":
                 bound.add(lit.left.name)
             elif isinstance(lit, ir.Cmp) and isinstance(lit.left, ir.Aggregate) and isinstance(lit.right, ir.Var) and lit.op == "=":
@@ -350,6 +350,15 @@ class Checker:
                             bound.add(var_side.name)
                             changed = True
         for lit in body:
+            if isinstance(lit, ir.AtomLit) and not lit.negated:
+                for v in _atom_vars(lit.atom):
+                    if v.name not in bound:
+                        self.err(
+                            "unsafe-variable",
+                            f"variable {v.name} occurs only in arithmetic that cannot be solved for it "
+                            "(a positive literal binds V in V + c, V - c, c * V, -V); bind it in another literal",
+                            v.span,
+                        )
             if isinstance(lit, ir.AtomLit) and lit.negated:
                 for v in _atom_vars(lit.atom):
                     if v.name not in bound:
@@ -729,6 +738,60 @@ class Checker:
             gated=gated,
             warnings=[d for d in self.diags if d.severity == "warning"],
         )
+
+
+def _binding_vars(a: ir.Atom, thresholds: dict[str, int]) -> set[str]:
+    """Variables a positive literal binds, as clingo's grounder does: plain and nested
+    variables, and the single variable of an argument like ``X + 1``, ``2 * X - 1`` or ``-X``
+    (not ``X / 2``, ``X + Y`` or ``X + X``: those must be bound by another literal)."""
+    out: set[str] = set()
+    for t in a.args:
+        out |= _term_binds(t, thresholds)
+    return out
+
+
+def _term_binds(t: ir.Term, thresholds: dict[str, int]) -> set[str]:
+    if isinstance(t, ir.Var):
+        return set() if t.anonymous else {t.name}
+    if isinstance(t, ir.Func):
+        out: set[str] = set()
+        for a in t.args:
+            out |= _term_binds(a, thresholds)
+        return out
+    if isinstance(t, (ir.BinOp, ir.Neg)):
+        occurrences = [v.name for v in ir.term_vars(t)]
+        if len(occurrences) == 1 and _solvable(t, thresholds):
+            return set(occurrences)
+    return set()
+
+
+def _solvable(t: ir.Term, thresholds: dict[str, int]) -> bool:
+    if isinstance(t, ir.Var):
+        return True
+    if isinstance(t, ir.Neg):
+        return _solvable(t.term, thresholds)
+    if isinstance(t, ir.BinOp) and t.op in ("+", "-", "*"):
+        var_side, other = (t.left, t.right) if any(True for _ in ir.term_vars(t.left)) else (t.right, t.left)
+        if t.op == "*" and _ground_int(other, thresholds) in (0, None):
+            return False
+        return _solvable(var_side, thresholds)
+    return False
+
+
+def _ground_int(t: ir.Term, thresholds: dict[str, int]) -> int | None:
+    if isinstance(t, ir.Int):
+        return t.value
+    if isinstance(t, ir.Const):
+        return thresholds.get(t.name)
+    if isinstance(t, ir.Neg):
+        v = _ground_int(t.term, thresholds)
+        return None if v is None else -v
+    if isinstance(t, ir.BinOp) and t.op in ("+", "-", "*"):
+        a, b = _ground_int(t.left, thresholds), _ground_int(t.right, thresholds)
+        if a is None or b is None:
+            return None
+        return a + b if t.op == "+" else a - b if t.op == "-" else a * b
+    return None
 
 
 def _atom_vars(a: ir.Atom):

@@ -125,6 +125,9 @@ SUP = _Extreme("#sup")
 INF = _Extreme("#inf")
 
 
+_STR_CACHE: dict[str, Any] = {}
+
+
 def value_from_state(v: Any) -> Any:
     """A state value (int, str, [name, args...]) as a reference value (the engine's convention)."""
     if isinstance(v, bool):
@@ -132,7 +135,12 @@ def value_from_state(v: Any) -> Any:
     if isinstance(v, int):
         return v
     if isinstance(v, str):
-        return v if IDENT_RE.match(v) and not v.startswith("k_") else Text(v)
+        got = _STR_CACHE.get(v)
+        if got is None:
+            if len(_STR_CACHE) > 100_000:
+                _STR_CACHE.clear()
+            got = _STR_CACHE[v] = v if IDENT_RE.match(v) and not v.startswith("k_") else Text(v)
+        return got
     if isinstance(v, (list, tuple)) and v and isinstance(v[0], str):
         if len(v) == 1:
             return v[0]
@@ -1242,8 +1250,18 @@ class ReferenceInterpreter:
         return RefDecision("action", format_value(action), c.key, fired_view, atoms, c.priority, model)
 
 
+_NONE = clingo.Function("k_none")
+
+
 def _skill_sym(vals: tuple) -> clingo.Symbol:
-    return clingo.Function("k_args", [_sym(v) for v in vals]) if vals else clingo.Function("k_none")
+    """The order of skill arguments among a candidate's instances with the same action."""
+    if not vals:
+        return _NONE
+    try:
+        return _SYM_CACHE[("k_args", vals)]
+    except KeyError:
+        s = _SYM_CACHE[("k_args", vals)] = clingo.Function("k_args", [_sym(v) for v in vals])
+        return s
 
 
 def _lit_all_vars(l: ir.Literal) -> set[str]:

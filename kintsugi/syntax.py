@@ -399,14 +399,14 @@ def _syntax_diagnostic(file: str, text: str, err: lark.exceptions.UnexpectedInpu
             msg += "; variables start with an uppercase letter, constants with a lowercase one"
         return Diagnostic("syntax", msg, Span(file, line, col, line, col + 1))
     if isinstance(err, lark.exceptions.UnexpectedEOF):
-        lines = text.splitlines() or [""]
+        lines = text.split("\n")  # lines as Lark counts them: only a newline ends a line
         line, col = len(lines), len(lines[-1]) + 1
         return Diagnostic("syntax", "unexpected end of file (is a final \".\" or \"}\" missing?)", Span(file, line, col, line, col + 1))
     tok = err.token  # type: ignore[attr-defined]
     value = str(tok)
     expected = getattr(err, "expected", set()) or set()
     if tok.type == "$END":
-        lines = text.splitlines() or [""]
+        lines = text.split("\n")
         line, col = len(lines), len(lines[-1]) + 1
         msg = "unexpected end of file"
         if "DOT" in expected:
@@ -445,6 +445,28 @@ def _error_pos(text: str, err: lark.exceptions.UnexpectedInput) -> int:
     return len(text) if pos is None else pos
 
 
+def _sources(file: str, text: str) -> SourceCache:
+    sources = SourceCache()
+    sources.add(file, text)
+    return sources
+
+
+def _too_deep(file: str, tree) -> Diagnostic:
+    """A term nested beyond Python's recursion limit (``X + 1 + 1 + ...``): name its statement."""
+    span = Span(file, 1, 1, 1, 2)
+    for child in getattr(tree, "children", ()):
+        try:
+            _ToIR(file).transform(child)
+        except RecursionError:
+            meta = getattr(child, "meta", None)
+            if meta is not None and not getattr(meta, "empty", True):
+                span = _span(file, meta)
+            break
+        except Exception:
+            continue
+    return Diagnostic("syntax", "expression nested too deeply; split it into several literals", span)
+
+
 def parse_text(text: str, file: str = "<kb>") -> ir.Module:
     """Parse one file. Raises :class:`KBSyntaxError` with every syntax error it can find.
 
@@ -473,6 +495,8 @@ def parse_text(text: str, file: str = "<kb>") -> ir.Module:
     assert tree is not None
     try:
         items = _ToIR(file).transform(tree)
+    except RecursionError:
+        raise KBSyntaxError([_too_deep(file, tree)], _sources(file, text)) from None
     except lark.exceptions.VisitError as err:
         orig = err.orig_exc
         if not isinstance(orig, ValueError):
@@ -501,7 +525,7 @@ def _collect_comments(text: str, has_head: bool, items: list) -> tuple[tuple[str
 
     Only whole lines between statements are kept; a comment inside an entry is dropped
     by ``kintsugi fmt`` (documented in docs/DSL.md)."""
-    lines = text.splitlines()
+    lines = text.split("\n")  # as Lark counts lines (CR, form feed, U+2028 do not end one)
     spans = []
     for item in items:
         span = item.span if not isinstance(item, tuple) else None
