@@ -167,7 +167,7 @@ def test_kb_binds_continuous_skills_to_kb_targets(engine):
     facts = O.raw_facts(_obs(obj1=(-0.012, 0.689, 0.02), goal=(-0.023, 0.879, 0.182)), "pick_place_v3")
     d = engine.decide(State.of(facts, ()))
     assert d.status == "action" and d.action == "open_reach(hover)"
-    assert d.rule_key == "L7.task.grasp_carry"
+    assert d.rule_key == "L7.task.pick_family"
     (move, grip) = d.calls
     assert move.name == "move_to" and all(isinstance(v, int) for v in move.args)
     x, y, z, gain = move.args

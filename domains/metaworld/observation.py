@@ -49,7 +49,10 @@ OBS_DIM = 39
 
 @dataclass(frozen=True)
 class Quantization:
+    #: objects and goal, mm
     pos_mm: int = 5
+    #: the hand, mm
+    hand_mm: int = 5
     quat_milli: int = 50
     open_pct: int = 5
 
@@ -79,8 +82,9 @@ def raw_facts(obs: Sequence[float], task: str, q: Quantization = DEFAULT_Q) -> t
         raise ValueError(f"a MetaWorld observation has {OBS_DIM} numbers, got {len(obs)}")
     facts: list[tuple] = [("task_name", task)]
     for part, i in POS_SLICES.items():
+        step = q.hand_mm if part == "hand" else q.pos_mm
         for k, axis in enumerate(AXES):
-            facts.append(("pos", part, axis, quantize(float(obs[i + k]) * 1000.0, q.pos_mm)))
+            facts.append(("pos", part, axis, quantize(float(obs[i + k]) * 1000.0, step)))
     for part, i in QUAT_SLICES.items():
         for k, comp in enumerate(QCOMP):
             facts.append(("quat", part, comp, quantize(float(obs[i + k]) * 1000.0, q.quat_milli)))
