@@ -183,7 +183,37 @@ def unify(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
                 return None
         return sub
     v = evaluate(t, sub)
+    if v is None and isinstance(t, (ir.BinOp, ir.Neg)):
+        return _solve_for(t, s, sub)  # `q(X + 1)`: the grounder solves the argument for X
     return sub if v is not None and v == s else None
+
+
+def _solve_for(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
+    """Bind the one unbound variable of ``V + c``, ``V - c``, ``c - V``, ``c * V``, ``-V`` so ``t = s``."""
+    if isinstance(t, ir.Var):
+        return unify(t, s, sub)
+    if s.type != clingo.SymbolType.Number:
+        return None
+    if isinstance(t, ir.Neg):
+        return _solve_for(t.term, clingo.Number(-s.number), sub)
+    if isinstance(t, ir.BinOp) and t.op in ("+", "-", "*"):
+        lv, rv = evaluate(t.left, sub), evaluate(t.right, sub)
+        if (lv is None) == (rv is None):
+            return None
+        known = rv if lv is None else lv
+        if known.type != clingo.SymbolType.Number:
+            return None
+        k, n = known.number, s.number
+        if t.op == "+":
+            target = n - k
+        elif t.op == "-":
+            target = n + k if lv is None else k - n
+        elif k == 0 or n % k:
+            return None
+        else:
+            target = n // k
+        return _solve_for(t.left if lv is None else t.right, clingo.Number(target), sub)
+    return None
 
 
 def unify_args(args: tuple[ir.Term, ...], syms, sub: Sub) -> Sub | None:

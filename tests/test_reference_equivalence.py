@@ -106,6 +106,8 @@ class Clause:
                 return self.g.pick(olds)  # repeated variable inside one literal
             v = self.fresh()
             new[v] = typ
+            if typ == "int" and self.g.coin(10):  # clingo solves `V + c`, `c * V`, `-V` for V
+                return self.g.pick([f"{v} + 1", f"2 * {v}", f"-{v}", f"{v} - 2"])
             return v
         if kind == "anon":
             return "_"
@@ -616,6 +618,18 @@ operator go pre N = sum{ M : r1(X, M) }, r0(X) skill S0(N).
 rule R priority 1 do go.
 """,
         [("r0", "a"), ("r1", "a", 3), ("r1", "b", 1)],
+    ),
+    # a variable bound only through arithmetic in a positive literal (`V + 1`)
+    "positive_literal_arithmetic": (
+        """
+type t0.
+raw r1(t0, int).
+primitive cmd(str).
+skill go = cmd("go").
+pred f0(t0) { f0(a) :- r1(X, N + 1), r1(X, 2 * M), N != M. }
+rule R priority 1 when f0(a) do go.
+""",
+        [("r1", "c", 3), ("r1", "c", 4)],
     ),
 }
 
