@@ -327,10 +327,22 @@ class _Shape:
             return self.vars[t.name]
         if isinstance(t, ir.Func):
             return ir.Func(t.name, tuple(self.term(a) for a in t.args))
+        if isinstance(t, (ir.BinOp, ir.Neg)):
+            return self.arith(t)
+        raise _NoShape()
+
+    def arith(self, t: ir.Term) -> ir.Term:
+        """Constants inside arithmetic stay literal: clingo solves ``p(V - 2)`` for V, not ``p(V - C3)``."""
+        if isinstance(t, (ir.Int, ir.Const, ir.Str)):
+            return t
+        if isinstance(t, ir.Var):
+            return self.term(t)
+        if isinstance(t, ir.Func):
+            return ir.Func(t.name, tuple(self.arith(a) for a in t.args))
         if isinstance(t, ir.BinOp):
-            return ir.BinOp(t.op, self.term(t.left), self.term(t.right))
+            return ir.BinOp(t.op, self.arith(t.left), self.arith(t.right))
         if isinstance(t, ir.Neg):
-            return ir.Neg(self.term(t.term))
+            return ir.Neg(self.arith(t.term))
         raise _NoShape()
 
     def lit(self, l: ir.Literal) -> ir.Literal:

@@ -5,7 +5,8 @@ delete/insert/swap/duplicate/replace, character edits, line edits, truncation) o
 real KB text (every ``kb/**/*.kb`` of the repo with its includes inlined, and a
 built-in sample). ``parse_text`` + ``check`` may succeed or raise a
 :class:`KintsugiError` subclass; every diagnostic must point at a file:line:col
-inside the text. Texts that parse must also survive the formatter round trip.
+inside the text. Texts that parse must also survive the formatter round trip, and
+a KB the checker accepts must compile and ground in the engine without any error.
 
 ``KINTSUGI_FUZZ_N`` (default 3000) sets the number of seeded mutations;
 ``KINTSUGI_FUZZ_EXAMPLES`` (default 300) the number of hypothesis examples.
@@ -26,6 +27,7 @@ from hypothesis import strategies as st
 
 from kintsugi import ir
 from kintsugi.checker import check
+from kintsugi.engine import Engine, State
 from kintsugi.errors import KBError, KintsugiError
 from kintsugi.syntax import format_module, kb_from_modules, parse_text
 
@@ -144,12 +146,18 @@ def run_one(text: str, stats: Counter) -> None:
     try:
         kb = kb_from_modules([module])  # kb_from_text without parsing twice (includes are ignored)
         kb.texts[FILE] = text
-        check(kb)
+        checked = check(kb)
         stats["ok"] += 1
     except KintsugiError as e:
         _expected(text, e, stats)
+        return
     except Exception as e:  # noqa: BLE001
         raise AssertionError(f"check raised {type(e).__name__}: {e}\ninput: {text!r}") from e
+    # a KB the checker accepts compiles, and clingo grounds it (no state: every fact absent)
+    try:
+        Engine(checked, cache_size=0).decide(State())
+    except Exception as e:  # noqa: BLE001 - EngineError included: the checker should have refused
+        raise AssertionError(f"a checked KB failed in the engine: {type(e).__name__}: {e}\ninput: {text!r}") from e
 
 
 def _expected(text: str, e: KintsugiError, stats: Counter) -> None:

@@ -631,6 +631,22 @@ rule R priority 1 when f0(a) do go.
 """,
         [("r1", "c", 3), ("r1", "c", 4)],
     ),
+    # rules-as-data templates must not lift the constant of `V - 2` into a table column:
+    # clingo cannot solve `p(V1, V2 - C3)` for V2 (it raised RuntimeError: unsafe variables)
+    "template_keeps_arithmetic_constants": (
+        """
+type t0.
+raw r0(t0).
+raw r3.
+primitive cmd(str).
+pred p0(t0, int) { p0(a, 2). }
+skill S0(P0: t0) = cmd("act0 {P0}").
+operator act0(P0: t0) pre p0(X, N - 2) skill S0(P0).
+rule R0 priority 20 when r3 do act0(c).
+rule R1 priority 10 when r3 do act0(a).
+""",
+        [("r0", "a"), ("r3",)],
+    ),
 }
 
 
