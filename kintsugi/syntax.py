@@ -237,14 +237,21 @@ class _ToIR(Transformer):
     relation_def = _relation("relation")
     affordance_def = _relation("affordance")
 
+    @staticmethod
+    def _expect(tok, op: str, where: str) -> None:
+        if tok is not None and str(tok) != op:
+            raise ValueError(f"{where} is written with {op!r}, not {str(tok)!r}")
+
     @v_args(meta=True)
     def threshold(self, meta, items):
-        return ir.Threshold(str(items[0]), items[1], items[2], items[3], span=self._sp(meta))
+        self._expect(items[1], "=", "a threshold `threshold name = value in [lo, hi]`")
+        return ir.Threshold(str(items[0]), items[2], items[3], items[4], span=self._sp(meta))
 
     @v_args(meta=True)
     def type_def(self, meta, items):
-        parent = str(items[1]) if items[1] is not None else None
-        return ir.TypeDef(str(items[0]), parent, self._doc(items[2]), span=self._sp(meta))
+        self._expect(items[1], "<", "a subtype `type name < parent`")
+        parent = str(items[2]) if items[2] is not None else None
+        return ir.TypeDef(str(items[0]), parent, self._doc(items[3]), span=self._sp(meta))
 
     @v_args(meta=True)
     def object_def(self, meta, items):
@@ -256,7 +263,8 @@ class _ToIR(Transformer):
 
     @v_args(meta=True)
     def skill_def(self, meta, items):
-        return ir.Skill(str(items[0]), items[1], tuple(items[2:]), span=self._sp(meta))
+        self._expect(items[2], "=", "a skill binding `skill NAME(params) = prim(...)`")
+        return ir.Skill(str(items[0]), items[1], tuple(items[3:]), span=self._sp(meta))
 
     def op_pre(self, items):
         return ("pre", items[0])

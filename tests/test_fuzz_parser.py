@@ -334,7 +334,7 @@ def _report():
         print(f"\nfuzz hypothesis: {sum(_HYP_STATS.values())} inputs: {dict(_HYP_STATS)}")
 
 
-# ------------------------------------------------------------------ known parser bugs
+# ------------------------------------------------------------------ constants on either side of a comparison
 
 _LEFT_CONSTANT = """
 raw q(int).
@@ -343,11 +343,6 @@ pred p(int) { p(N) :- q(N), q(X), BODY. }
 """
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="grammar bug: after a bare lowercase name the LALR state is shared with `type t < u` / `threshold x = ..` / "
-    "`skill S = ..`, so the contextual lexer reads `<` and `=` as those anonymous terminals instead of CMP",
-)
 @pytest.mark.parametrize("body", ["lim < N", "a = X", "lim < count{ Y : q(Y) }"])
 def test_comparison_with_a_constant_on_the_left(body):
     parse_text(_LEFT_CONSTANT.replace("BODY", body))
