@@ -72,6 +72,7 @@ class Clause:
         self.scope = dict(scope or {})  # bound variable -> type
         self.lits: list[str] = []
         self.count = 0
+        self.computed: set[str] = set()  # variables whose value comes from arithmetic
         while any(v == f"V{self.count + 1}" for v in self.scope):  # never reuse an outer name
             self.count += 1
         self.count += 50 if self.scope else 0
@@ -107,6 +108,7 @@ class Clause:
             v = self.fresh()
             new[v] = typ
             if typ == "int" and self.g.coin(10):  # clingo solves `V + c`, `c * V`, `-V` for V
+                self.computed.add(v)
                 return self.g.pick([f"{v} + 1", f"2 * {v}", f"-{v}", f"{v} - 2"])
             return v
         if kind == "anon":
@@ -179,6 +181,7 @@ class Clause:
             v = self.fresh()
             self.lits.append(f"{v} = {self.int_expr()}")
             self.scope[v] = "int"
+            self.computed.add(v)
 
     def aggregate(self, preds) -> None:
         preds = [p for p in preds if p[1] and not p[0].startswith("prev did")]
@@ -313,11 +316,13 @@ class KBGen:
                 neg = earlier + [("prev f0", ("t0",))]
                 c.body(pos + [("prev f0", ("t0",))], neg, 1, 2, 2)
                 head_args = []
+                # no arithmetic into the head of a recursive clause: p(N + 1) :- p(N) never ends
+                loops = recursive and j > 0
                 for t in types:
-                    cands = c.bound(t)
+                    cands = [v for v in c.bound(t) if not (loops and v in c.computed)]
                     if cands and g.coin(85):
                         v = g.pick(cands)
-                        if t == "int" and g.coin(15):
+                        if t == "int" and not loops and g.coin(15):
                             v = f"{v} + 1"
                         head_args.append(v)
                     else:
