@@ -171,11 +171,13 @@ class Clause:
         if kind <= 1 and ints:
             left = self.int_expr()
             right = self.int_expr() if self.g.coin(40) else self.const("int")
+            left, right = (right, left) if self.g.coin(30) else (left, right)
             self.lits.append(f"{left} {self.g.pick(CMP)} {right}")
         elif kind == 2 and syms:
             x = self.g.pick(syms)
             others = [v for v in syms if v != x and compat(self.scope[v], self.scope[x])]
             y = self.g.pick(others) if others and self.g.coin(60) else self.g.pick(SYMS)
+            x, y = (y, x) if self.g.coin(30) else (x, y)  # `a = X` as well as `X = a`
             self.lits.append(f"{x} {self.g.pick(['=', '!='])} {y}")
         elif ints:
             v = self.fresh()
@@ -230,8 +232,7 @@ class Clause:
         elif self.g.coin(50):
             self.lits.append(f"{agg} {self.g.pick(CMP)} {self.const('int')}")
         else:
-            # an integer literal on the left: `lim < count{..}` does not parse (LALR reads `lim` as an atom)
-            self.lits.append(f"{self.g.pick(INTS)} {self.g.pick(CMP)} {agg}")
+            self.lits.append(f"{self.const('int')} {self.g.pick(CMP)} {agg}")  # `lim < count{..}` too
 
     def body(self, pos_preds, neg_preds, min_pos: int = 1, max_pos: int = 2, extras: int = 2) -> None:
         for _ in range(self.n(min_pos, max_pos)):
