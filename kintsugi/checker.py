@@ -654,6 +654,40 @@ class Checker:
                         lit.span,
                         key=self.sigs[pred].key,
                     )
+        self.unbounded_recursion(comp)
+
+    def unbounded_recursion(self, comp: dict[str, int]) -> None:
+        """A recursive clause that computes a new number in its head (``p(N + 1) :- p(N).``)
+        makes the grounder build infinitely many atoms; require an upper or lower bound
+        on a variable of the head's arithmetic (``N < 20``) in the body."""
+        for pred, clauses in self.clauses_of.items():
+            for c in clauses:
+                arith = [a for a in c.head.args if isinstance(a, (ir.BinOp, ir.Neg))]
+                if not arith:
+                    continue
+                recursive = any(
+                    isinstance(l, ir.AtomLit) and not l.negated and not l.prev and l.atom.pred in comp
+                    and comp.get(l.atom.pred) == comp.get(pred)
+                    for l in c.body
+                )
+                if not recursive:
+                    continue
+                head_vars = {v.name for a in arith for v in ir.term_vars(a)}
+                bounded = any(
+                    isinstance(l, ir.Cmp) and l.op in ("<", "<=", ">", ">=")
+                    and ({v.name for v in ir.term_vars(l.left)} | {v.name for v in ir.term_vars(l.right)}) & head_vars
+                    for l in c.body
+                )
+                if not bounded:
+                    # a warning: recursion over a finite acyclic relation (a recipe tree) terminates,
+                    # a counter that feeds itself (p(N + 1) :- p(N).) does not
+                    self.key = self.sigs[pred].key
+                    self.warn(
+                        "unbounded-recursion",
+                        f"{pred} is recursive and computes {arith[0].dsl()} in its head: unless the recursion runs over a "
+                        "finite acyclic relation the grounder builds infinitely many atoms; bound the value (e.g. N < 50)",
+                        arith[0].span if arith[0].span.line else c.span,
+                    )
 
     def reachability(self) -> None:
         derivable = {n for n, s in self.sigs.items() if s.kind in ("raw", "builtin")}

@@ -84,6 +84,18 @@ def test_unreachable_rule_is_a_warning():
     assert [w.code for w in c.warnings] == ["unreachable"]
 
 
+def test_counter_recursion_is_warned():
+    c = check(kb_from_text(HEADER + "pred c(int) { c(0) :- n(_). c(N + 1) :- c(N). }", "t.kb"))
+    assert "unbounded-recursion" in [w.code for w in c.warnings]
+
+
+def test_bounded_arithmetic_recursion_is_fine():
+    from kintsugi.engine import Engine, State
+
+    kb = kb_from_text(HEADER + "pred c(int) { c(0) :- n(_). c(N + 1) :- c(N), N < 5. }\nrule R priority 1 when c(5), at(P) do go(P).", "t.kb")
+    assert Engine(kb).decide(State.of([("n", 1), ("at", "a")])).action == "go(a)"
+
+
 def test_stratified_recursion_is_fine():
     check(kb_from_text(HEADER + "raw door(place, place).\npred reach(place) { reach(P) :- at(P). reach(Q) :- reach(P), door(P, Q). }", "t.kb"))
 
