@@ -182,18 +182,19 @@ def term_vars(t: Term) -> Iterator[Var]:
 
 
 def is_ground(t: Term) -> bool:
-    return not any(True for _ in term_vars(t)) and not _has_anon(t)
+    return not any(True for _ in term_vars(t)) and not has_anonymous(t)
 
 
-def _has_anon(t: Term) -> bool:
+def has_anonymous(t: Term) -> bool:
+    """Whether ``_`` occurs in the term."""
     if isinstance(t, Var):
         return t.anonymous
     if isinstance(t, Func):
-        return any(_has_anon(a) for a in t.args)
+        return any(has_anonymous(a) for a in t.args)
     if isinstance(t, BinOp):
-        return _has_anon(t.left) or _has_anon(t.right)
+        return has_anonymous(t.left) or has_anonymous(t.right)
     if isinstance(t, Neg):
-        return _has_anon(t.term)
+        return has_anonymous(t.term)
     return False
 
 

@@ -363,7 +363,7 @@ def join(body: tuple[ir.Literal, ...], model: Model, sub: Sub, limit: int = JOIN
         return [], blocked
     for l in positives:
         nxt = []
-        ground = all(not (set(v.name for v in ir.term_vars(a)) - bound) and not _has_anon_arg(a) for a in l.atom.args)
+        ground = all(not (set(v.name for v in ir.term_vars(a)) - bound) and not ir.has_anonymous(a) for a in l.atom.args)
         if ground:  # every argument is bound: membership tests instead of a scan
             for s in frontier:
                 g = ground_atom(l.atom, s)
@@ -588,21 +588,13 @@ def name_anonymous(c: CClause) -> CClause:
     body = []
     changed = False
     for l in c.body:
-        if isinstance(l, ir.AtomLit) and not l.negated and any(_has_anon_arg(a) for a in l.atom.args):
+        if isinstance(l, ir.AtomLit) and not l.negated and any(ir.has_anonymous(a) for a in l.atom.args):
             l = ir.AtomLit(ir.Atom(l.atom.pred, tuple(rename(a) for a in l.atom.args), l.atom.span), False, l.prev, l.span)
             changed = True
         body.append(l)
     if not changed:
         return c
     return CClause(c.head, tuple(body), c.key, c.span, c.role)
-
-
-def _has_anon_arg(t: ir.Term) -> bool:
-    if isinstance(t, ir.Var):
-        return t.anonymous
-    if isinstance(t, ir.Func):
-        return any(_has_anon_arg(a) for a in t.args)
-    return False
 
 
 def _ground_cmp(l: ir.Cmp, sub: Sub, model: Model) -> str:
