@@ -82,6 +82,22 @@ def test_path_banks(tmp_path):
     assert len(dom.episodes(str(folder))) >= 1
 
 
+def test_game_lists_name_games_by_episode_id(tmp_path):
+    """A listing may name games relative to the data root (the episode id), so one file
+    works wherever the data is ($ALFWORLD_DATA or shared/data/alfworld)."""
+    _data_or_skip()
+    dom = alf.DOMAIN()
+    specs = dom.episodes("valid_seen", limit=2)
+    listing = tmp_path / "ids.txt"
+    listing.write_text("# by id\n" + "\n".join(s.episode_id for s in specs) + "\n")
+    got = dom.episodes("@" + str(listing))
+    assert [s.episode_id for s in got] == [s.episode_id for s in specs]
+    assert [s.params["gamefile"] for s in got] == [s.params["gamefile"] for s in specs]
+    listing.write_text("valid_seen/no-such-task/trial_T0\n")
+    with pytest.raises(DomainError, match="does not exist"):
+        dom.episodes(str(listing))
+
+
 def test_family_parsing():
     td = parse_task_dir("pick_heat_then_place_in_recep-Apple-None-DiningTable-26")
     assert (td.task_type, td.object_target, td.mrecep_target, td.parent_or_toggle, td.scene) == (

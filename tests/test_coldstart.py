@@ -126,3 +126,96 @@ def test_textcraft_cold_start_replay(tmp_path):
     check_ledger(run_dir, res, out.getvalue())
     for f in ("manifest.json", "final_kb.md", "success_vs_edits.png", "rounds.jsonl"):
         assert (run_dir / f).exists(), f
+
+
+# ---------------------------------------------------------------- ALFWorld
+
+ALF_SCAFFOLD = ROOT / "kb/alfworld/scaffold.kb"
+ALF_PROPOSALS = ROOT / "kb/alfworld/coldstart.jsonl"
+ALF_FOCUS = "@" + str(ROOT / "kb/alfworld/banks/dev_seen.txt")  # 36 valid_seen games, 6 per family
+ALF_PROTECT = "@" + str(ROOT / "kb/alfworld/banks/dev_train.txt")  # 18 valid_train games, 3 per family
+
+#: (op, key, decision, reason) of every round of the replay on dev_seen / dev_train
+ALF_ROUNDS = [
+    ("add_rule", "L4.rule.GrabTarget", "apply_failed", "apply_failed"),  # undefined predicate goal_object/1
+    ("add_task_schema", "L7.task.pick_and_place", "kept", ""),  # 0 -> 6
+    ("add_task_schema", "L7.task.look_at_in_light", "kept", ""),  # 6 -> 12
+    ("add_task_schema", "L7.task.pick_heat_then_place", "kept", ""),  # 12 -> 18
+    ("add_task_schema", "L7.task.pick_cool_then_place", "kept", ""),  # 18 -> 24
+    ("add_task_schema", "L7.task.pick_clean_then_place", "apply_failed", "apply_failed"),  # submitted on layer L4
+    ("add_task_schema", "L7.task.pick_clean_then_place", "kept", ""),  # 24 -> 30
+    ("add_task_schema", "L7.task.pick_two_and_place", "kept", ""),  # 30 -> 36
+    ("add_policy_schema", "L4.rule.SearchLikelySurface", "kept", ""),  # 36, fewer steps
+    ("add_monitor", "L5.monitor.stuck", "verifier_rejected", "focused_failed"),  # nothing stalls on dev_seen
+    ("add_monitor", "L5.monitor.no_effect", "verifier_rejected", "focused_failed"),  # nothing fails on dev_seen
+]
+
+
+def test_alfworld_proposals_file_is_well_formed():
+    editor = ReplayEditor(ALF_PROPOSALS)
+    assert [(i["op"], i["key"]) for i in editor.items] == [(op, key) for op, key, _d, _r in ALF_ROUNDS]
+    assert all(i["rationale"] and i["expected_effect"] for i in editor.items)
+    # the scaffold is contracts only: no L1 policy predicate, rule, monitor or task
+    assert not [e.key for e in load_kb(ALF_SCAFFOLD).entries if e.layer in ("L1", "L4", "L5", "L7")]
+    # the seed policy is the scaffold plus its policy, nothing duplicated
+    seed = load_kb(ROOT / "kb/alfworld/alfworld.kb")
+    scaffold_keys = {e.key for e in load_kb(ALF_SCAFFOLD).entries}
+    assert scaffold_keys <= {e.key for e in seed.entries}
+    assert all(e.layer in ("L1", "L4", "L5", "L7") for e in seed.entries if e.key not in scaffold_keys)
+
+
+def test_alfworld_dev_banks_follow_their_rule():
+    """dev_seen / dev_train are the first 6 / 3 games of each family in path order, named by episode id."""
+    from kintsugi.domains.alfworld.data import FAMILIES, find_data_root
+    from kintsugi.domains.alfworld.domain import AlfworldDomain
+    from kintsugi.errors import DomainError
+
+    try:
+        find_data_root()
+    except DomainError as exc:
+        pytest.skip(f"no ALFWorld data: {exc}")
+    dom = AlfworldDomain()
+    for bank, split, n in ((ALF_FOCUS, "valid_seen", 6), (ALF_PROTECT, "valid_train", 3)):
+        got = [s.episode_id for s in dom.episodes(bank)]
+        want = [s.episode_id for f in FAMILIES for s in dom.episodes(split, families=f)[:n]]
+        assert got == want and len(got) == 6 * n
+
+
+@pytest.mark.slow
+def test_alfworld_cold_start_replay(tmp_path):
+    """The full replay through the real gate: scaffold (0/36) to >= 99% on dev_seen, protecting dev_train."""
+    pytest.importorskip("alfworld")
+    from kintsugi.domains.alfworld.data import find_data_root
+    from kintsugi.errors import DomainError
+
+    try:
+        find_data_root()
+    except DomainError as exc:
+        pytest.skip(f"no ALFWorld data: {exc}")
+    out = io.StringIO()
+    run_dir = tmp_path / "run"
+    res = evolve(
+        "alfworld", ALF_SCAFFOLD, ReplayEditor(ALF_PROPOSALS), focus=ALF_FOCUS, protect=ALF_PROTECT,
+        run_dir=run_dir, rounds=20, health="steps", workers=1, out=out,
+    )
+    assert [(r.op, r.key, r.decision, r.reason) for r in res.rounds] == ALF_ROUNDS
+    solved, total = res.final_focus
+    assert total == 36 and solved >= 0.99 * total
+    assert "undefined predicate goal_object/1" in res.rounds[0].message
+    assert "not admitted on layer L4" in res.rounds[5].message
+    ledger = Ledger(run_dir / "ledger.sqlite")
+    for p in ledger.proposals():
+        if p["decision"] != "kept":
+            continue
+        before, after = p["metrics_before"], p["metrics_after"]
+        fb, fa = before["focus"], after["focus"]
+        assert fa["solved"] > fb["solved"] or (fa["solved"] == fb["solved"] and fa["health"] > fb["health"])
+        assert after["protect"]["solved"] >= before["protect"]["solved"]
+    assert [(r.focus_before, r.focus_after) for r in res.rounds if r.decision == "kept"] == [
+        (0, 6), (6, 12), (12, 18), (18, 24), (24, 30), (30, 36), (36, 36)
+    ]
+    assert [round(100 * y) for _x, y in res.curve] == [0, 17, 33, 50, 67, 83, 100, 100]
+    check_ledger(run_dir, res, out.getvalue())
+    # 9 verified rounds: 3 smoke + 36 focus + 18 protect episodes of the candidate each, plus the
+    # scaffold's 18 protect episodes once (the base's focus metrics are cached from the summaries)
+    assert ledger.budget() == {"attempted": 11, "apply_failed": 2, "verifier_rejected": 2, "accepted": 7, "eval_episodes": 9 * 57 + 18}

@@ -171,7 +171,12 @@ def bank_paths(bank: str, root: Path | None) -> list[Path]:
 def _paths_of(item: str, base: Path, root: Path | None) -> list[Path]:
     p = Path(os.path.expanduser(item))
     if not p.is_absolute():
-        p = base / p
+        rel = p
+        p = base / rel
+        if not p.exists() and "/" in item:
+            # a game or folder named relative to the data root (``valid_seen/<task-dir>/<trial>``,
+            # the episode id) or to ``json_2.1.1``'s parent; a path under ``base`` wins
+            p = _under_root(rel, root) or p
     if p.is_file() and p.name == GAME_FILE:
         return [p]
     if p.is_dir():
@@ -193,6 +198,18 @@ def _paths_of(item: str, base: Path, root: Path | None) -> list[Path]:
             root = find_data_root()
         return split_games(root, item)
     raise DomainError(f"ALFWorld game {item} does not exist")
+
+
+def _under_root(rel: Path, root: Path | None) -> Path | None:
+    if root is None:
+        try:
+            root = find_data_root()
+        except DomainError:
+            return None
+    for cand in (root / JSON_DIR / rel, root / rel):
+        if cand.exists():
+            return cand
+    return None
 
 
 def check_game_file(path: Path) -> None:
