@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-from pathlib import Path
 
-from . import errors
+from . import commands, commands_edit, commands_kb, errors
 from .errors import KintsugiError
 
 EPILOG = "exit codes:\n" + "\n".join(f"  {code:>3}  {text}" for code, text in errors.EXIT_CODES.items())
@@ -22,99 +20,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(errors.EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def _load(path: str):
-    from .checker import check
-    from .syntax import kb_from_modules, load_modules
-
-    kb = kb_from_modules(load_modules(path))
-    return check(kb)
-
-
-# ------------------------------------------------------------------ commands
-
-
-def cmd_check(args) -> int:
-    from .errors import KBError
-
-    try:
-        checked = _load(args.kb)
-    except KBError as e:
-        if args.format == "json":
-            print(json.dumps({"ok": False, "diagnostics": [d.as_dict() for d in e.diagnostics]}, indent=2))
-        else:
-            print(e.render(), file=sys.stderr)
-        return e.exit_code
-    kb = checked.kb
-    layers: dict[str, int] = {}
-    for e in kb.entries:
-        layers[e.layer] = layers.get(e.layer, 0) + 1
-    if args.format == "json":
-        print(json.dumps({"ok": True, "kb": kb.name, "entries": len(kb.entries), "layers": layers, "diagnostics": [d.as_dict() for d in checked.warnings]}, indent=2))
-    else:
-        for w in checked.warnings:
-            print(w.render(_sources()), file=sys.stderr)
-        summary = ", ".join(f"{k} {v}" for k, v in sorted(layers.items()))
-        print(f"ok: {kb.name}: {len(kb.entries)} entries ({summary}) in {len(kb.files)} file(s)")
-    return 0
-
-
-def _sources():
-    from .errors import SourceCache
-
-    return SourceCache()
-
-
-def cmd_fmt(args) -> int:
-    from .syntax import format_module, parse_text
-
-    status = 0
-    for path in args.files:
-        p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as e:
-            raise errors.KBSyntaxError([errors.Diagnostic("include", f"cannot read {path}: {e.strerror}", errors.Span(path))])
-        module = parse_text(text, path)
-        out = format_module(module)
-        if args.check:
-            if out != text:
-                print(f"would reformat {path}", file=sys.stderr)
-                status = 1
-        elif args.write:
-            if out != text:
-                tmp = p.with_name(p.name + ".tmp")
-                tmp.write_text(out, encoding="utf-8")
-                os.replace(tmp, p)
-                print(f"reformatted {path}", file=sys.stderr)
-        else:
-            sys.stdout.write(out)
-    return status
-
-
-def cmd_compile(args) -> int:
-    from .compiler import compile_kb
-
-    checked = _load(args.kb)
-    prog = compile_kb(checked)
-    sys.stdout.write(prog.asp(annotate=not args.plain))
-    return 0
-
-
-def cmd_solve(args) -> int:
-    from .engine import Engine, load_state
-
-    checked = _load(args.kb)
-    engine = Engine(checked)
-    state = load_state(args.state)
-    decision = engine.decide(state, why_not=args.why_not)
-    if args.format == "json":
-        print(json.dumps(decision.to_dict(), indent=2, sort_keys=True, ensure_ascii=False))
-    else:
-        print(decision.render())
-    return 0 if decision.status in ("action", "done") else errors.EXIT_NO_ACTION
-
-
-# ------------------------------------------------------------------ parser
+#: Every subcommand group, in help order. Each module exposes ``register(add)`` where
+#: ``add(name, help, func)`` returns the subcommand's parser. Command modules never
+#: import this module, so there is no cli/commands cycle.
+COMMAND_GROUPS = (
+    commands_kb.register,  # check, fmt, compile, solve
+    commands.register,  # run, ablate, domains
+    commands_edit.register,  # apply, verify, gate, evolve, export, diff-schema, ledger
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -132,43 +45,13 @@ def build_parser() -> argparse.ArgumentParser:
         sp.set_defaults(func=func)
         return sp
 
-    sp = add("check", "type-check a KB and report every error with file:line:col", cmd_check)
-    sp.add_argument("kb", help="root .kb file (includes are followed)")
-    sp.add_argument("--format", choices=("text", "json"), default="text")
-
-    sp = add("fmt", "print KB files in the canonical format", cmd_fmt)
-    sp.add_argument("files", nargs="+", help=".kb files")
-    g = sp.add_mutually_exclusive_group()
-    g.add_argument("--check", action="store_true", help="exit 1 if a file is not canonically formatted")
-    g.add_argument("--write", action="store_true", help="rewrite files in place (atomically)")
-
-    sp = add("compile", "print the compiled answer-set program, annotated with entry keys and DSL spans", cmd_compile)
-    sp.add_argument("kb")
-    sp.add_argument("--plain", action="store_true", help="omit the source-map comments")
-
-    sp = add("solve", "decide one state: the chosen action, its rule and the proof tree", cmd_solve)
-    sp.add_argument("kb")
-    sp.add_argument("--state", required=True, help='state file: JSON {"facts": [[pred, args...]], "prev": [...]} or ASP facts')
-    sp.add_argument("--why-not", action="store_true", help="also explain the higher-priority rules that did not fire")
-    sp.add_argument("--format", choices=("text", "json"), default="text")
-
-    for extra in _EXTRA_COMMANDS:
-        extra(add)
+    for register in COMMAND_GROUPS:
+        register(add)
     return p
-
-
-#: other modules register subcommands here: each is ``f(add)`` where ``add(name, help, func)``
-_EXTRA_COMMANDS: list = []
-
-
-def _register_extras() -> None:
-    if not _EXTRA_COMMANDS:
-        from . import commands, commands_edit  # noqa: F401  (register run, ablate, apply, verify, ledger, ...)
 
 
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
-    _register_extras()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -8,7 +8,6 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import cli
 from .errors import DomainError, KBError
 
 
@@ -165,5 +164,3 @@ def register(add) -> None:
     sp.add_argument("--component", action="append", help="entry key or key prefix to empty, e.g. L2.relation.spatial_prior")
     add("domains", "list the registered domains and their banks", cmd_domains)
 
-
-cli._EXTRA_COMMANDS.append(register)

@@ -8,7 +8,6 @@ import sys
 import time
 from pathlib import Path
 
-from . import cli
 from .errors import DiffError, KintsugiError
 
 
@@ -187,5 +186,3 @@ def register(add) -> None:
     sp.add_argument("--name", help="KB name in the ledger (default: file stem of --kb)")
     sp.add_argument("--format", choices=("text", "json"), default="text")
 
-
-cli._EXTRA_COMMANDS.append(register)
