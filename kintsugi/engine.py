@@ -446,55 +446,6 @@ class Engine:
         return tuple(out)
 
     def _why_not(self, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
-        self._model = model
-        out = []
-        fired_ids = {s.arguments[0].number for s in model.lookup("k_fires", 3)}
-        for cand in self.program.candidates:
-            if winner is not None and not (-cand.priority, cand.order) < (-winner.priority, winner.order):
-                continue
-            if cand.index in fired_ids:
-                continue
-            reasons = []
-            for ci in cand.clauses:
-                clause = self.program.clauses[ci]
-                lit = blocking_literal(clause, model)
-                if lit is not None:
-                    reasons.append(lit)
-            if not reasons:
-                continue
-            lit = reasons[0]
-            text, lkey, reason = self._explain(lit, cand)
-            out.append(WhyNot(cand.key, cand.name, cand.priority, text, lkey, reason))
-        out.sort(key=lambda w: (-w.priority, w.key))
-        return tuple(out)
+        from .whynot import why_not
 
-    def _explain(self, lit: ir.Literal, cand: Candidate) -> tuple[str, str, str]:
-        if isinstance(lit, ir.AtomLit):
-            pred = lit.atom.pred
-            if pred == "k_on":
-                return (f"step {lit.atom.args[1].dsl()} of task {lit.atom.args[0].dsl()}", f"L7.task.{lit.atom.args[0].dsl()}", "its task step is not current")
-            if pred == "k_trig":
-                mid = lit.atom.args[0].value if isinstance(lit.atom.args[0], ir.Int) else -1
-                for c in self.program.clauses:
-                    if c.role == "trigger" and c.head.args[0] == ir.Int(mid):
-                        inner = blocking_literal(c, self._model)
-                        if inner is not None:
-                            return (inner.dsl(), c.key, "its monitor is not triggered:")
-                return ("monitor trigger", cand.key, "its monitor is not triggered")
-            if pred == "k_supp":
-                return ("protected rule fired", cand.key, "suppressed by its protected scope")
-            if pred == "k_cur":
-                return (f"step {lit.atom.args[1].dsl()}", cand.key, "its task step is not current")
-            if pred == "k_fires":
-                return ("recovery target", cand.key, "its recovery target rule does not fire")
-            key = self.derived_keys.get(pred, cand.key)
-            if lit.prev:
-                key = self.field_keys.get(pred, key)
-            op = self.checked.operators.get(cand.operator) if cand.operator else None
-            entry = self.checked.rules.get(cand.name) or self.checked.recoveries.get(cand.name)
-            in_guard = entry is not None and any(isinstance(g, ir.AtomLit) and g.atom.pred == pred and g.negated == lit.negated for g in entry.guard)
-            in_pre = op is not None and any(isinstance(p, ir.AtomLit) and p.atom.pred == pred and p.negated == lit.negated for p in op.pre)
-            where = f"precondition of operator {op.name}" if in_pre and op is not None and not in_guard else "guard"
-            reason = f"{where}: no matching atom for" if not lit.negated else f"{where}: this atom holds, so the negation fails:"
-            return (lit.dsl(), key, reason)
-        return (lit.dsl(), cand.key, "comparison fails:")
+        return why_not(self, model, winner, prover)
