@@ -105,6 +105,22 @@ class Domain(abc.ABC):
         return {}
 
 
+def repo_kb(*parts: str) -> str | None:
+    """A KB shipped in the repository's ``kb/`` folder, e.g. ``repo_kb("metaworld", "metaworld.kb")``.
+
+    Looked up beside the installed package (editable installs and source checkouts) and then
+    under the current directory; None when neither has it. Every domain's ``default_kb`` uses
+    this, so a KB is found the same way for all of them.
+    """
+    from pathlib import Path
+
+    for base in (Path(__file__).resolve().parents[1], Path.cwd()):
+        p = base.joinpath("kb", *parts)
+        if p.is_file():
+            return str(p)
+    return None
+
+
 def normalize_name(text: str) -> str:
     """Turn an object name from observation text into a clingo identifier."""
     out = []

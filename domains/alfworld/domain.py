@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
-from kintsugi.domain import Domain, EpisodeSpec
+from kintsugi.domain import Domain, EpisodeSpec, repo_kb
 
 from .data import (
     FAMILIES,
@@ -104,13 +104,7 @@ class AlfworldDomain(Domain):
         return AlfworldEnv(spec)
 
     def default_kb(self) -> str | None:
-        for cand in (
-            Path(__file__).resolve().parent / "data" / "alfworld.kb",
-            Path(__file__).resolve().parents[2] / "kb" / "alfworld" / "alfworld.kb",
-        ):
-            if cand.is_file():
-                return str(cand)
-        return None
+        return repo_kb("alfworld", "alfworld.kb")
 
     def contract_kb(self) -> str:
         """Path of the S0 contract (``source``/``raw``/``primitive`` declarations)."""

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 from typing import Any, Mapping
 
-from kintsugi.domain import Domain, EpisodeSpec, Observation, PrimitiveCall, StepResult
+from kintsugi.domain import Domain, EpisodeSpec, Observation, PrimitiveCall, StepResult, repo_kb
 from kintsugi.errors import DomainError
 
 from .world import KitchenWorld
@@ -15,14 +14,6 @@ HORIZON = 30
 BANK_RE = re.compile(r"seed:(\d+)-(\d+)\Z")
 BANKS = {"dev": (0, 59), "heldout": (1000, 1059), "smoke": (0, 5)}
 
-
-def repo_kb(*parts: str) -> str | None:
-    """A KB shipped in the repository's kb/ folder (found from this file or the cwd)."""
-    for base in (Path(__file__).resolve().parents[2], Path.cwd()):
-        p = base.joinpath("kb", *parts)
-        if p.exists():
-            return str(p)
-    return None
 
 
 class KitchenEnv:

@@ -18,22 +18,14 @@ per-task table.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any, Mapping
 
-from kintsugi.domain import Domain, EpisodeSpec
+from kintsugi.domain import Domain, EpisodeSpec, repo_kb
 from kintsugi.errors import DomainError
 
 from .env import MetaWorldEnv
 from .tasks import BENCHMARKS, DEFAULT_EPISODES, HORIZON, MT50, SPLIT_SIZE, SPLITS, canonical_task, seed_of
 
-
-def repo_kb(*parts: str) -> str | None:
-    for base in (Path(__file__).resolve().parents[2], Path.cwd()):
-        p = base.joinpath("kb", *parts)
-        if p.exists():
-            return str(p)
-    return None
 
 
 class MetaWorldDomain(Domain):

@@ -79,6 +79,7 @@ from kintsugi.domain import (
     PrimitiveCall,
     StepResult,
     as_raw_facts,
+    repo_kb,
 )
 
 from .tokenizer import FAILURE_PREDICATES, tokenize_feedback, tokenize_initial
@@ -445,12 +446,7 @@ class TextCraftDomain(Domain):
         return TextCraftEnv(spec)
 
     def default_kb(self) -> str | None:
-        here = Path(__file__).resolve().parent
-        for base in (here, *here.parents):
-            cand = base / "kb" / "textcraft" / "textcraft.kb"
-            if cand.is_file():
-                return str(cand)
-        return None
+        return repo_kb("textcraft", "textcraft.kb")
 
     def baselines(self) -> Mapping[str, Any]:
         from .baseline import run_baseline
