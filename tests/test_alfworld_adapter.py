@@ -358,7 +358,7 @@ KB_PATH = Path(__file__).resolve().parents[1] / "kb" / "alfworld" / "alfworld.kb
 
 
 def test_kb_type_checks_and_uses_only_the_contract():
-    engine_mod = pytest.importorskip("kintsugi.engine")
+    import kintsugi.engine as engine_mod
     eng = engine_mod.Engine.from_file(KB_PATH)
     raws = {e.name for e in eng.kb.entries if type(e).__name__ == "Raw"}
     assert raws == set(_contract())
@@ -367,8 +367,8 @@ def test_kb_type_checks_and_uses_only_the_contract():
 
 def test_kb_solves_one_real_game():
     spec = _heat_spec()
-    engine_mod = pytest.importorskip("kintsugi.engine")
-    runner = pytest.importorskip("kintsugi.runner")
+    import kintsugi.engine as engine_mod
+    import kintsugi.runner as runner
     rec = runner.run_episode(engine_mod.Engine.from_file(KB_PATH), alf.DOMAIN(), spec)
     assert rec.error is None
     assert rec.success and rec.steps <= 12 and rec.invalid_actions == 0

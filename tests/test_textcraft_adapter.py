@@ -282,8 +282,8 @@ def test_contract_declares_the_vocabulary():
     for pred in ("recipe", "recipe_in", "recipe_cmd", "recipe_sub", "goal", "got", "crafted", "inv",
                  "inv_empty", "fail_find", "fail_craft", "fail_recipe", "fail_command"):
         assert f"raw {pred}(" in text
-    syntax = pytest.importorskip("kintsugi.syntax")
-    checker = pytest.importorskip("kintsugi.checker")
+    import kintsugi.syntax as syntax
+    import kintsugi.checker as checker
     checked = checker.check(syntax.kb_from_text(text, "contract.kb"))
     assert checked.signatures["recipe_sub"].types == ("recipe", "item", "item", "str")
     assert "command" in checked.primitives
@@ -305,10 +305,9 @@ def test_baseline_registered(domain):
 
 @pytest.fixture(scope="module")
 def engine(domain):
-    engine_mod = pytest.importorskip("kintsugi.engine")
+    import kintsugi.engine as engine_mod
     kb = domain.default_kb()
-    if kb is None:
-        pytest.skip("kb/textcraft/textcraft.kb not found")
+    assert kb is not None, "kb/textcraft/textcraft.kb not found"
     return engine_mod.Engine.from_file(kb)
 
 
