@@ -101,7 +101,14 @@ class Domain(abc.ABC):
         return None
 
     def baselines(self) -> Mapping[str, Any]:
-        """Named peer baselines: callables ``(spec) -> EpisodeRecord`` run beside the KB policy."""
+        """Named peer baselines run beside the KB policy.
+
+        Each value is a picklable callable ``(spec) -> dict`` that plays one episode and returns
+        at least ``episode_id``, ``family``, ``success`` (the environment's own signal), ``steps``
+        and ``wall_s``: the keys :func:`kintsugi.runner.summarize` reads. A baseline module never
+        imports its domain module; the domain passes what it needs (e.g. ``make_env``) with
+        :func:`functools.partial`.
+        """
         return {}
 
 

@@ -291,13 +291,13 @@ def test_contract_declares_the_vocabulary():
 
 @pytest.mark.parametrize("item", ["acacia_planks", "crafting_table", "painting", "beacon", "lectern"])
 def test_baseline_solves(domain, item):
-    row = run_baseline(_spec_for(domain, item))
+    row = domain.baselines()["recursive_crafter"](_spec_for(domain, item))
     assert row["success"] and 1 <= row["steps"] <= 40
     assert set(row) == {"episode_id", "family", "success", "steps", "wall_s"}
 
 
 def test_baseline_registered(domain):
-    assert domain.baselines()["recursive_crafter"] is run_baseline
+    assert domain.baselines()["recursive_crafter"].func is run_baseline
 
 
 # --------------------------------------------------------------------------- the policy KB (needs the engine)

@@ -449,6 +449,8 @@ class TextCraftDomain(Domain):
         return repo_kb("textcraft", "textcraft.kb")
 
     def baselines(self) -> Mapping[str, Any]:
+        from functools import partial
+
         from .baseline import run_baseline
 
-        return {"recursive_crafter": run_baseline}
+        return {"recursive_crafter": partial(run_baseline, make_env=TextCraftEnv)}

@@ -15,14 +15,13 @@ game's internals. To obtain ``qty`` of an item it
   and the matching ``recipe_sub`` command; a member the game refuses
   (``fail_recipe``: ``white_wool`` is not of the ``wool`` kind) is not tried again.
 
-``python -m kintsugi.domains.textcraft.baseline agenteval`` runs a bank and prints
-the summary.
+``kintsugi run --domain textcraft --bank agenteval --baseline recursive_crafter`` runs it
+beside the KB policy.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -229,12 +228,14 @@ class RecursiveCrafter:
         return self.success
 
 
-def run_baseline(spec: EpisodeSpec) -> dict:
-    """Play one episode with the recursive crafter: ``{episode_id, family, success, steps, wall_s}``."""
-    from .adapter import TextCraftDomain
+def run_baseline(spec: EpisodeSpec, make_env) -> dict:
+    """Play one episode with the recursive crafter: ``{episode_id, family, success, steps, wall_s}``.
 
+    ``make_env(spec)`` builds the environment; the domain passes its own (see
+    ``TextCraftDomain.baselines``), so this module never imports the adapter.
+    """
     t0 = time.perf_counter()
-    env = TextCraftDomain().make_env(spec)
+    env = make_env(spec)
     try:
         obs = env.reset()
         agent = RecursiveCrafter(env, obs.facts)
@@ -250,38 +251,3 @@ def run_baseline(spec: EpisodeSpec) -> dict:
         "wall_s": round(time.perf_counter() - t0, 4),
     }
 
-
-def summarize(rows: list[dict]) -> dict:
-    solved = [r for r in rows if r["success"]]
-    return {
-        "solved": len(solved),
-        "total": len(rows),
-        "mean_steps_solved": round(sum(r["steps"] for r in solved) / len(solved), 2) if solved else None,
-        "wall_s": round(sum(r["wall_s"] for r in rows), 2),
-    }
-
-
-def main(argv: list[str] | None = None) -> int:
-    from .adapter import TextCraftDomain
-
-    args = sys.argv[1:] if argv is None else argv
-    banks = args or ["agenteval", "all"]
-    for bank in banks:
-        t0 = time.perf_counter()
-        rows = [run_baseline(s) for s in TextCraftDomain().episodes(bank)]
-        summary = summarize(rows)
-        summary["elapsed_s"] = round(time.perf_counter() - t0, 2)
-        by_family: dict[str, list[int]] = {}
-        for r in rows:
-            by_family.setdefault(r["family"], [0, 0])
-            by_family[r["family"]][0] += r["success"]
-            by_family[r["family"]][1] += 1
-        print(bank, summary, {k: f"{a}/{b}" for k, (a, b) in sorted(by_family.items())})
-        for r in rows:
-            if not r["success"]:
-                print("  failed", r)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
