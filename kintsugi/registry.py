@@ -18,6 +18,8 @@ BUILTIN_DOMAINS = {
     "textcraft": "kintsugi.domains.textcraft",
     "alfworld": "kintsugi.domains.alfworld",
     "metaworld": "kintsugi.domains.metaworld",
+    "robosuite": "kintsugi.domains.robosuite",
+    "cover": "kintsugi.domains.predicators.cover",
 }
 
 
