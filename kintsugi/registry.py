@@ -20,6 +20,8 @@ BUILTIN_DOMAINS = {
     "metaworld": "kintsugi.domains.metaworld",
     "robosuite": "kintsugi.domains.robosuite",
     "cover": "kintsugi.domains.predicators.cover",
+    "blocks": "kintsugi.domains.predicators.blocks",
+    "painting": "kintsugi.domains.predicators.painting",
 }
 
 
