@@ -26,6 +26,6 @@ for name, folder in ROOTS.items():
 setup(
     packages=packages,
     package_dir=package_dir,
-    package_data={"kintsugi.grammar": ["*.lark"], "kintsugi.domains": ["*/*.kb", "*/*.md", "*/data/*"]},
+    package_data={"kintsugi.grammar": ["*.lark"], "kintsugi.domains": ["*/*.kb", "*/*.md", "*/data/*", "*/*/*.kb", "*/*/*.md"]},
     include_package_data=False,
 )

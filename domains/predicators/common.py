@@ -595,3 +595,27 @@ class PredicatorsDomain(Domain):
             if p.exists():
                 return str(p)
         return None
+
+
+# ----------------------------------------------------------------------------- KB view
+
+
+def kb_atoms(engine: Any, model: EnvModel, state: State, goal: Iterable[GroundAtom] = ()) -> list[str]:
+    """The model's predicates as the KB computes them (L1 ``snake(P)`` of the same arity,
+    e.g. ``Covers`` -> ``covers/2``, ``HandEmpty`` -> ``hand_empty/0``) on the S0 facts of
+    ``state``, as sorted fixture-format strings; for checking the KB against upstream."""
+    from kintsugi.engine import fact_to_asp
+
+    ctl = engine._ground("\n".join(fact_to_asp(f) + "." for f in model.s0_facts(state, goal)))
+    wanted = {(snake(p.name), len(p.arg_types)): p for p in model.predicates}
+    out = []
+    for a in ctl.symbolic_atoms:
+        if not a.is_fact:
+            continue
+        sym = a.symbol
+        p = wanted.get((sym.name, len(sym.arguments)))
+        if p is None:
+            continue
+        names = tuple(str(x) for x in sym.arguments)
+        out.append(str(GroundAtom(p.name, tuple(zip(names, p.arg_types)))))
+    return sorted(out)
