@@ -97,6 +97,13 @@ def cmd_ledger(args) -> int:
         a = ledger.version(p["base_sha"])["text"].splitlines(keepends=True)
         b = ledger.version(p["cand_sha"])["text"].splitlines(keepends=True) if p["cand_sha"] else a
         sys.stdout.writelines(difflib.unified_diff(a, b, f"{p['base_sha'][:12]}", f"{(p['cand_sha'] or p['base_sha'])[:12]}"))
+    elif args.action == "blame":
+        from .provenance import as_json, blame, render_blame
+
+        if not args.target:
+            raise KintsugiError("ledger blame needs an entry key, e.g. L4.rule.OpenGoalRecep")
+        rows = blame(ledger, args.target)
+        print(as_json(rows) if args.format == "json" else render_blame(args.target, rows))
     elif args.action == "budget":
         b = ledger.budget(args.run)
         if args.format == "json":
@@ -177,9 +184,9 @@ def register(add) -> None:
 
     add("diff-schema", "print the JSON Schema of a KBDiff (with the operation vocabulary)", cmd_schema)
 
-    sp = add("ledger", "inspect the audit ledger: list, show ID, diff ID, budget, rollback SHA --kb PATH", cmd_ledger)
-    sp.add_argument("action", choices=("list", "show", "diff", "budget", "rollback"))
-    sp.add_argument("target", nargs="?", help="proposal id (show, diff) or version sha prefix (rollback)")
+    sp = add("ledger", "inspect the audit ledger: list, show ID, diff ID, blame KEY, budget, rollback SHA --kb PATH", cmd_ledger)
+    sp.add_argument("action", choices=("list", "show", "diff", "blame", "budget", "rollback"))
+    sp.add_argument("target", nargs="?", help="proposal id (show, diff), entry key (blame) or version sha prefix (rollback)")
     sp.add_argument("--ledger", required=True)
     sp.add_argument("--run", help="restrict to one run id")
     sp.add_argument("--kb", help="rollback: the KB file to restore")

@@ -19,11 +19,27 @@ def _load(path: str):
     return check(kb)
 
 
+def _check_provenance(kb, ledger_path: str) -> None:
+    """Every ``@prov("ledger:<id>")`` stamp must name an accepted proposal of the ledger."""
+    from .ledger import Ledger
+    from .provenance import raise_if_unknown
+
+    if not Path(ledger_path).is_file():
+        raise errors.DomainError(f"no ledger at {ledger_path}")
+    ledger = Ledger(ledger_path)
+    try:
+        raise_if_unknown(kb, ledger)
+    finally:
+        ledger.close()
+
+
 def cmd_check(args) -> int:
     from .errors import KBError
 
     try:
         checked = _load(args.kb)
+        if getattr(args, "ledger", None):
+            _check_provenance(checked.kb, args.ledger)
     except KBError as e:
         if args.format == "json":
             print(json.dumps({"ok": False, "diagnostics": [d.as_dict() for d in e.diagnostics]}, indent=2))
@@ -103,6 +119,7 @@ def cmd_solve(args) -> int:
 def register(add) -> None:
     sp = add("check", "type-check a KB and report every error with file:line:col", cmd_check)
     sp.add_argument("kb", help="root .kb file (includes are followed)")
+    sp.add_argument("--ledger", help="also verify that every @prov(\"ledger:<id>\") stamp names an accepted proposal of this SQLite ledger")
     sp.add_argument("--format", choices=("text", "json"), default="text")
 
     sp = add("fmt", "print KB files in the canonical format", cmd_fmt)

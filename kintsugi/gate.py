@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import ir
+from . import ir, provenance
 from .edits import KBDiff, apply, kb_sha, write_kb_atomic
 from .errors import DiffError
 from .ledger import Ledger
@@ -63,9 +63,17 @@ def gate(kb_path: str | Path, diff: KBDiff, verifier: Verifier, ledger: Ledger, 
             cand_sha=audit.new_sha, cand_text=cand_text, eval_episodes=verdict.eval_episodes, **metrics, **record,
         )
         return GateResult(pid, decision, verdict.reason, verdict.message, verdict)
+    stamped: dict = {}
+
+    def stamp_with(pid: int) -> tuple[str, str]:
+        # L6: every entry the edit added or changed names the proposal that accepted it
+        kb = provenance.stamp(cand, provenance.changed_keys(base, cand), pid, diff.op)
+        stamped["kb"] = kb
+        return kb_sha(kb), format_kb(kb)
+
     pid = ledger.record(
         decision="kept", reason="", message="", audit=audit.model_dump(), cand_sha=audit.new_sha, cand_text=cand_text,
-        eval_episodes=verdict.eval_episodes, **metrics, **record,
+        eval_episodes=verdict.eval_episodes, stamp=stamp_with, **metrics, **record,
     )
-    write_kb_atomic(kb_path, cand)
+    write_kb_atomic(kb_path, stamped["kb"])
     return GateResult(pid, "kept", "", "", verdict)

@@ -152,16 +152,28 @@ class Ledger:
         metrics_after: dict | None = None,
         evidence: list | None = None,
         eval_episodes: int = 0,
+        stamp=None,
     ) -> int:
-        """Write one proposal; for ``kept`` also the new version and the head move, atomically."""
+        """Write one proposal; for ``kept`` also the new version and the head move, atomically.
+
+        ``stamp(proposal_id) -> (cand_sha, cand_text)``, when given, is called inside the
+        transaction with the id this proposal will get, so the candidate can carry
+        ``@prov("ledger:<id>")`` stamps that name its own committed row.
+        """
         with self.tx() as db:
+            pid = None
+            if stamp is not None:
+                row = db.execute("SELECT MAX(COALESCE((SELECT seq FROM sqlite_sequence WHERE name = 'proposals'), 0), COALESCE((SELECT MAX(id) FROM proposals), 0))").fetchone()
+                pid = int(row[0]) + 1
+                cand_sha, cand_text = stamp(pid)
             self._put_version(db, base_sha, base_text, None)
             if cand_sha is not None and cand_text is not None:
                 self._put_version(db, cand_sha, cand_text, base_sha)
             cur = db.execute(
-                "INSERT INTO proposals (run_id, created, diff, audit, decision, reason, message, base_sha, cand_sha,"
-                " metrics_before, metrics_after, evidence, eval_episodes) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                "INSERT INTO proposals (id, run_id, created, diff, audit, decision, reason, message, base_sha, cand_sha,"
+                " metrics_before, metrics_after, evidence, eval_episodes) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
                 (
+                    pid,
                     run_id,
                     time.time(),
                     json.dumps(diff, sort_keys=True),
