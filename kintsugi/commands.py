@@ -1,4 +1,4 @@
-"""Subcommands that drive domains: ``run`` and ``ablate``."""
+"""Subcommands that drive domains: ``run``, ``ablate``, ``domains`` and ``episodes``."""
 
 from __future__ import annotations
 
@@ -152,6 +152,62 @@ def cmd_domains(args) -> int:
     return 0
 
 
+def _episode_specs(args):
+    from .registry import get_domain
+
+    domain = get_domain(args.domain)
+    options = {}
+    if getattr(args, "split", None):
+        options["split"] = args.split
+    if getattr(args, "episodes", None):
+        options["episodes"] = args.episodes
+    specs = domain.episodes(args.bank, **options)
+    if args.limit:
+        specs = specs[: args.limit]
+    return domain, specs
+
+
+def _jsonable(value):
+    """``describe`` output made JSON-safe (tuples become lists, other objects their str)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return str(value)
+
+
+def cmd_episodes(args) -> int:
+    """Print every episode of a bank as its domain describes it (``Domain.describe``)."""
+    domain, specs = _episode_specs(args)
+    entries = []
+    for spec in specs:
+        entry = {"episode_id": spec.episode_id}
+        entry.update(_jsonable(domain.describe(spec)))
+        entries.append(entry)
+    if args.json is None:
+        for e in entries:
+            rest = " ".join(f"{k}={json.dumps(v, separators=(',', ':'))}" for k, v in e.items() if k != "episode_id")
+            print(f"{e['episode_id']} {rest}")
+        print(f"{len(entries)} episode(s) in {args.domain}:{args.bank}", file=sys.stderr)
+        return 0
+    out: dict = {"domain": args.domain, "bank": args.bank, "count": len(entries), "episodes": entries}
+    seeds = {e.get("seed") for e in entries}
+    if len(seeds) == 1:
+        out.update(env=args.domain, seed=seeds.pop())
+    if entries and all({"objects", "goal", "init_atoms"} <= set(e) for e in entries):
+        # the fixtures' own layout, parallel to `episodes`: tasks[k] = {objects, goal}
+        out["tasks"] = [{"objects": e["objects"], "goal": e["goal"]} for e in entries]
+        out["init_atoms"] = [e["init_atoms"] for e in entries]
+    text = json.dumps(out, indent=1)
+    if args.json == "-":
+        print(text)
+    else:
+        Path(args.json).write_text(text + "\n", encoding="utf-8")
+    return 0
+
+
 def register(add) -> None:
     sp = add("run", "roll the KB policy out over a bank of episodes (no LLM calls)", cmd_run)
     _common(sp)
@@ -163,4 +219,11 @@ def register(add) -> None:
     sp.add_argument("--layer", action="append", help="layer to remove (repeatable): L0 L1 L2 L3 L4 L5 L7")
     sp.add_argument("--component", action="append", help="entry key or key prefix to empty, e.g. L2.relation.spatial_prior")
     add("domains", "list the registered domains and their banks", cmd_domains)
+    sp = add("episodes", "print every episode of a bank as its domain describes it (specs, initial states, goals)", cmd_episodes)
+    sp.add_argument("--domain", required=True, help="domain name (see `kintsugi domains`)")
+    sp.add_argument("--bank", required=True, help="bank of episodes, e.g. test, seed:3, dev")
+    sp.add_argument("--split", help="seed split for domains that have one (train|heldout)")
+    sp.add_argument("--episodes", type=int, help="episodes per task (or per seed) for domains that have them")
+    sp.add_argument("--limit", type=int, help="only the first N episodes of the bank")
+    sp.add_argument("--json", nargs="?", const="-", help="print JSON (to stdout, or to the file given)")
 

@@ -100,6 +100,22 @@ class Domain(abc.ABC):
         """Path of the KB this domain runs by default, or None."""
         return None
 
+    def describe(self, spec: EpisodeSpec) -> dict[str, Any]:
+        """A JSON-serialisable description of one episode, printed by ``kintsugi episodes``.
+
+        The default is the spec's own fields; a domain overrides it to show what the
+        episode starts from (the Predicators domains print the initial objects with their
+        features, the goal atoms and the initial atoms, in their fixtures' format)."""
+        return {
+            "episode_id": spec.episode_id,
+            "domain": spec.domain,
+            "bank": spec.bank,
+            "family": spec.family,
+            "seed": spec.seed,
+            "horizon": spec.horizon,
+            "params": dict(spec.params),
+        }
+
     def baselines(self) -> Mapping[str, Any]:
         """Named peer baselines run beside the KB policy.
 
