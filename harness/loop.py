@@ -19,7 +19,8 @@ from kintsugi.errors import DiffError
 from kintsugi.gate import gate, load_kb
 from kintsugi.ledger import Ledger, manifest
 from kintsugi.syntax import format_kb
-from kintsugi.verifier import Bank, Verifier, measure
+from kintsugi.domain import BankOptions
+from kintsugi.verifier import Bank, Verifier, guard_heldout, measure
 
 from .editors import Editor, Round
 from .export import export_markdown
@@ -66,8 +67,13 @@ def evolve(
     smoke: int = 3,
     workers: int = 1,
     limit: int | None = None,
+    split: str | None = None,
+    episodes: int | None = None,
+    allow_heldout: bool = False,
     out=sys.stderr,
 ) -> EvolveResult:
+    # refuse held-out tuning before anything is written
+    guard_heldout(Bank(domain, focus, limit, BankOptions(split, episodes)), Bank(domain, protect, limit, BankOptions(split, episodes)), allow_heldout)
     run_dir = Path(run_dir).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     kb = load_kb(scaffold)
@@ -78,9 +84,13 @@ def evolve(
     box = Sandbox.create(run_dir, kb, contract=_contract_text(kb), verify_command=verify_cmd)
     ledger = Ledger(run_dir / "ledger.sqlite")
     name = f"{domain}"
-    man = manifest(domain=domain, scaffold=str(scaffold), focus=focus, protect=protect, health=health, editor=editor.name, model=editor.model, rounds=rounds)
+    man = manifest(domain=domain, scaffold=str(scaffold), focus=focus, protect=protect, health=health, editor=editor.name, model=editor.model, rounds=rounds, split=split, episodes=episodes, allow_heldout=allow_heldout)
     run_id = ledger.start_run(man)
-    verifier = Verifier(domain, Bank(domain, focus, limit), Bank(domain, protect, limit), health=health, smoke=smoke, workers=workers)
+    options = BankOptions(split=split, episodes=episodes)
+    verifier = Verifier(
+        domain, Bank(domain, focus, limit, options), Bank(domain, protect, limit, options),
+        health=health, smoke=smoke, workers=workers, allow_heldout=allow_heldout,
+    )
     result = EvolveResult(run_dir)
 
     def current_records():

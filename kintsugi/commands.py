@@ -14,15 +14,14 @@ from .errors import DomainError, KBError
 def _specs(args):
     from .registry import get_domain
 
+    from .domain import BankOptions
+
     domain = get_domain(args.domain)
-    options = {}
-    if getattr(args, "split", None):
-        options["split"] = args.split
-    if getattr(args, "episodes", None):
-        options["episodes"] = args.episodes
-    specs = domain.episodes(args.bank, **options)
-    if args.limit:
-        specs = specs[: args.limit]
+    try:
+        options = BankOptions(split=getattr(args, "split", None), episodes=getattr(args, "episodes", None), limit=getattr(args, "limit", None))
+    except ValueError as e:
+        raise DomainError(f"bad bank options: {e}") from None
+    specs = domain.specs(args.bank, options)
     if not specs:
         raise DomainError(f"bank {args.bank!r} of domain {args.domain!r} has no episodes")
     kb = args.kb or domain.default_kb()
@@ -145,8 +144,10 @@ def cmd_domains(args) -> int:
 
     for name in domain_names():
         try:
-            banks = get_domain(name).banks()
+            domain = get_domain(name)
+            banks = domain.banks()
             print(f"{name}: " + "; ".join(f"{b} ({d})" for b, d in banks.items()))
+            print("  splits: " + "; ".join(f"{s.name} [{s.kind}] {s.description}" for s in domain.splits().values()))
         except DomainError as e:
             print(f"{name}: unavailable: {e}")
     return 0

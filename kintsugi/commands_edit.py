@@ -38,10 +38,20 @@ def cmd_apply(args) -> int:
     return 0
 
 
+def _bank_options(args):
+    from .domain import BankOptions
+
+    return BankOptions(split=getattr(args, "split", None), episodes=getattr(args, "episodes", None))
+
+
 def _verifier(args):
     from .verifier import Bank, Verifier
 
-    return Verifier(args.domain, Bank(args.domain, args.focus, args.limit), Bank(args.domain, args.protect, args.limit), health=args.health, smoke=args.smoke, workers=args.workers)
+    opts = _bank_options(args)
+    return Verifier(
+        args.domain, Bank(args.domain, args.focus, args.limit, opts), Bank(args.domain, args.protect, args.limit, opts),
+        health=args.health, smoke=args.smoke, workers=args.workers, allow_heldout=args.allow_heldout,
+    )
 
 
 def cmd_verify(args) -> int:
@@ -129,6 +139,7 @@ def cmd_evolve(args) -> int:
     result = evolve(
         args.domain, args.kb, make_editor(args.editor), focus=args.focus, protect=args.protect, run_dir=run_dir,
         rounds=args.rounds, health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit,
+        split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout,
     )
     print(json.dumps({"run_dir": str(result.run_dir), "final_focus": list(result.final_focus), "budget": result.budget}, indent=2))
     return 0
@@ -158,6 +169,9 @@ def register(add) -> None:
         sp.add_argument("--smoke", type=int, default=3, help="episodes of the execution smoke gate (default 3)")
         sp.add_argument("--limit", type=int, help="use only the first N episodes of each bank")
         sp.add_argument("--workers", type=int, default=default_workers())
+        sp.add_argument("--split", help="seed split of both banks for domains that have one (e.g. train); see `kintsugi domains`")
+        sp.add_argument("--episodes", type=int, help="episodes per task (or per seed) of both banks, for domains that have tasks")
+        sp.add_argument("--allow-heldout", action="store_true", help="allow a held-out split as focus or protect bank (tuning on test data: a deliberate act)")
 
     sp = add("verify", "run the verifier gate on a candidate KB against the current one", cmd_verify)
     sp.add_argument("--kb", required=True, help="the deployed KB")

@@ -37,6 +37,60 @@ class EpisodeSpec:
     params: Mapping[str, Any] = field(default_factory=dict)
 
 
+#: What a split is for. Tuning (verify/gate/evolve/repair focus or protect banks) is
+#: allowed on ``train`` and ``dev`` splits; a ``heldout`` split is for reporting only.
+SPLIT_KINDS = ("train", "dev", "heldout")
+
+
+@dataclass(frozen=True)
+class Split:
+    """One data split of a domain: seed ranges or game folders, and what it may be used for."""
+
+    name: str
+    kind: str
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name or not isinstance(self.name, str):
+            raise ValueError("a split needs a name")
+        if self.kind not in SPLIT_KINDS:
+            raise ValueError(f"split {self.name!r}: kind must be one of {', '.join(SPLIT_KINDS)}, got {self.kind!r}")
+
+    @property
+    def heldout(self) -> bool:
+        return self.kind == "heldout"
+
+
+@dataclass(frozen=True)
+class BankOptions:
+    """Typed options of a bank, the same for every command and the verifier.
+
+    ``split`` picks a seed split for domains that have them (``train`` | ``heldout``),
+    ``episodes`` is the number of episodes per task (or per seed), ``limit`` keeps only
+    the first N episodes of the bank, ``s0`` picks an S0 contract for domains that have
+    several. A domain ignores options it does not have, so ``None`` means "the default".
+    """
+
+    split: str | None = None
+    episodes: int | None = None
+    limit: int | None = None
+    s0: str | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("episodes", "limit"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 1):
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        for name in ("split", "s0"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, str) or not v):
+                raise ValueError(f"{name} must be a non-empty string, got {v!r}")
+
+    def domain_kwargs(self) -> dict[str, Any]:
+        """The options a domain's :meth:`Domain.episodes` receives (``limit`` is applied after)."""
+        return {k: v for k, v in (("split", self.split), ("episodes", self.episodes), ("s0", self.s0)) if v is not None}
+
+
 @dataclass(frozen=True)
 class Observation:
     """What the policy may see after a reset or a step."""
@@ -99,6 +153,28 @@ class Domain(abc.ABC):
     def default_kb(self) -> str | None:
         """Path of the KB this domain runs by default, or None."""
         return None
+
+    def splits(self) -> Mapping[str, Split]:
+        """The domain's data splits by name. The default declares one ``dev`` split and no held-out data."""
+        return {"dev": Split("dev", "dev", "every bank of this domain (no held-out data declared)")}
+
+    def split_of(self, bank: str, options: BankOptions = BankOptions()) -> str:
+        """The name of the split the episodes of ``bank`` (with ``options``) come from.
+
+        A bank that mixes splits belongs to the most restricted one it touches (held-out
+        wins), so the held-out guard cannot be side-stepped with a wider bank.
+        """
+        return options.split or next(iter(self.splits()))
+
+    def is_heldout(self, bank: str, options: BankOptions = BankOptions()) -> bool:
+        name = self.split_of(bank, options)
+        split = self.splits().get(name)
+        return bool(split and split.heldout)
+
+    def specs(self, bank: str, options: BankOptions = BankOptions()) -> list[EpisodeSpec]:
+        """The episodes of ``bank`` under typed ``options``: what every command and the verifier call."""
+        specs = self.episodes(bank, **options.domain_kwargs())
+        return specs[: options.limit] if options.limit else specs
 
     def describe(self, spec: EpisodeSpec) -> dict[str, Any]:
         """A JSON-serialisable description of one episode, printed by ``kintsugi episodes``.

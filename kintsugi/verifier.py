@@ -20,9 +20,9 @@ from typing import Callable
 
 from . import ir
 from .checker import check
-from .domain import EpisodeSpec
+from .domain import BankOptions, EpisodeSpec
 from .engine import Engine
-from .errors import KBError, KintsugiError
+from .errors import DomainError, KBError, KintsugiError
 from .registry import get_domain
 from .runner import EpisodeRecord, run_bank, run_episode
 from .syntax import format_kb
@@ -44,10 +44,38 @@ class Bank:
     domain: str
     name: str
     limit: int | None = None
+    #: typed bank options (split, episodes per task, s0); ``limit`` above wins over ``options.limit``
+    options: BankOptions = BankOptions()
+
+    def _options(self) -> BankOptions:
+        return BankOptions(self.options.split, self.options.episodes, self.limit or self.options.limit, self.options.s0)
 
     def specs(self) -> list[EpisodeSpec]:
-        specs = get_domain(self.domain).episodes(self.name)
-        return specs[: self.limit] if self.limit else specs
+        return get_domain(self.domain).specs(self.name, self._options())
+
+    def split(self) -> str:
+        """The name of the split this bank's episodes come from (see ``Domain.split_of``)."""
+        return get_domain(self.domain).split_of(self.name, self._options())
+
+    def heldout(self) -> bool:
+        return get_domain(self.domain).is_heldout(self.name, self._options())
+
+
+class HeldoutRefused(DomainError):
+    """A held-out bank named as a focus or protect bank without ``--allow-heldout``."""
+
+
+def guard_heldout(focus: Bank, protect: Bank, allow_heldout: bool) -> None:
+    """Refuse to tune on held-out data unless it was asked for explicitly."""
+    if allow_heldout:
+        return
+    for role, bank in (("focus", focus), ("protect", protect)):
+        if bank.heldout():
+            raise HeldoutRefused(
+                f"the {role} bank {bank.name!r} of {bank.domain} is on the held-out split {bank.split()!r}: "
+                "held-out data is for reporting, not for tuning. Pick a train/dev bank, or pass --allow-heldout "
+                "to do this deliberately (the run's manifest records it)."
+            )
 
 
 @dataclass
@@ -137,9 +165,11 @@ class Verdict:
 class Verifier:
     """Runs the gates for one domain; caches the metrics of KB versions it has seen."""
 
-    def __init__(self, domain: str, focus: Bank, protect: Bank, *, health: str | None = None, smoke: int = 3, workers: int = 1):
+    def __init__(self, domain: str, focus: Bank, protect: Bank, *, health: str | None = None, smoke: int = 3, workers: int = 1, allow_heldout: bool = False):
         if health is not None and health not in HEALTH_METRICS:
             raise KintsugiError(f"unknown health metric {health!r} (known: {', '.join(HEALTH_METRICS)})")
+        guard_heldout(focus, protect, allow_heldout)
+        self.allow_heldout = allow_heldout
         self.domain = domain
         self.focus = focus
         self.protect = protect
@@ -153,6 +183,8 @@ class Verifier:
     def _evaluate(self, kb: ir.KB, bank: Bank) -> tuple[Metrics, int]:
         text = format_kb(kb)
         key = (text, bank.name)
+        if bank.options != BankOptions():
+            key = (text, f"{bank.name}{bank.options}")
         if key in self._cache:
             return self._cache[key][0], 0
         specs = bank.specs()

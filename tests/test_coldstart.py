@@ -84,8 +84,10 @@ def test_first_proposals_on_a_small_bank(tmp_path):
     proposals.write_text("\n".join(first) + "\n")
     out = io.StringIO()
     run_dir = tmp_path / "run"
+    # the hand-written replay was measured on AgentEval, which is TextCraft's held-out test split:
+    # the guard lets it through only because it is asked to (allow_heldout)
     res = evolve(
-        "textcraft", SCAFFOLD, ReplayEditor(proposals), focus="agenteval", protect="seed:0-9", limit=10,
+        "textcraft", SCAFFOLD, ReplayEditor(proposals), focus="agenteval", protect="seed:0-9", limit=10, allow_heldout=True,
         run_dir=run_dir, rounds=5, health="steps", workers=1, out=out,
     )
     assert [(r.op, r.key, r.decision, r.reason) for r in res.rounds] == [
@@ -107,7 +109,7 @@ def test_textcraft_cold_start_replay(tmp_path):
     run_dir = tmp_path / "run"
     assert SCAFFOLD.read_text() and format_kb(load_kb(SCAFFOLD))
     res = evolve(
-        "textcraft", SCAFFOLD, ReplayEditor(PROPOSALS), focus="agenteval", protect="seed:0-49",
+        "textcraft", SCAFFOLD, ReplayEditor(PROPOSALS), focus="agenteval", protect="seed:0-49", allow_heldout=True,
         run_dir=run_dir, rounds=20, health="steps", workers=1, out=out,
     )
     assert [(r.op, r.key, r.decision, r.reason) for r in res.rounds] == FULL_ROUNDS

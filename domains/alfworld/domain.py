@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping
 
-from kintsugi.domain import Domain, EpisodeSpec, repo_kb
+from kintsugi.domain import BankOptions, Domain, EpisodeSpec, Split, repo_kb
 
 from .data import (
     FAMILIES,
@@ -45,6 +45,26 @@ class AlfworldDomain(Domain):
         out["PATH[,PATH...]"] = "game files (game.tw-pddl) or folders of games, comma-separated"
         out["@FILE / FILE"] = "a text file listing game files or folders, one a line (# comments)"
         return out
+
+    #: the split folders whose games are held out (valid_unseen is the paper's headline bank)
+    HELDOUT_SPLITS = ("valid_unseen",)
+
+    def splits(self) -> Mapping[str, Split]:
+        out = {name: Split(name, "heldout" if name in self.HELDOUT_SPLITS else ("train" if name == "train" else "dev"), doc) for name, doc in SPLIT_DOCS.items()}
+        out["other"] = Split("other", "dev", "games outside the json_2.1.1/<split>/ layout")
+        return out
+
+    def split_of(self, bank: str, options: BankOptions = BankOptions()) -> str:
+        """The split folder of the bank's games (``json_2.1.1/<split>/...``); held-out wins in a mix."""
+        found = set()
+        for spec in self.episodes(bank):
+            parts = Path(str(spec.params.get("gamefile", ""))).parts
+            names = [p for p in parts if p in SPLIT_DOCS]
+            found.add(names[-1] if names else "other")
+        for name in (*self.HELDOUT_SPLITS, *sorted(found)):
+            if name in found:
+                return name
+        return "other"
 
     def episodes(self, bank: str, **options: Any) -> list[EpisodeSpec]:
         """Episodes of a bank in a fixed (path-sorted) order.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from typing import Any, Mapping
 
-from kintsugi.domain import Domain, EpisodeSpec, Observation, PrimitiveCall, StepResult, repo_kb
+from kintsugi.domain import BankOptions, Domain, EpisodeSpec, Observation, PrimitiveCall, Split, StepResult, repo_kb
 from kintsugi.errors import DomainError
 
 from .world import KitchenWorld
@@ -13,6 +13,8 @@ from .world import KitchenWorld
 HORIZON = 30
 BANK_RE = re.compile(r"seed:(\d+)-(\d+)\Z")
 BANKS = {"dev": (0, 59), "heldout": (1000, 1059), "smoke": (0, 5)}
+#: seeds from here on are held out (the ``heldout`` bank and any seed range reaching it)
+HELDOUT_FROM = 1000
 
 
 
@@ -53,6 +55,16 @@ class KitchenDomain(Domain):
         out = {k: f"seeds {a}-{b}" for k, (a, b) in BANKS.items()}
         out["seed:A-B"] = "seeds A..B inclusive"
         return out
+
+    def splits(self) -> Mapping[str, Split]:
+        return {
+            "dev": Split("dev", "dev", f"seeds 0..{HELDOUT_FROM - 1} (banks dev, smoke, seed:A-B below {HELDOUT_FROM})"),
+            "heldout": Split("heldout", "heldout", f"seeds {HELDOUT_FROM} and up (bank heldout)"),
+        }
+
+    def split_of(self, bank: str, options: BankOptions = BankOptions()) -> str:
+        specs = self.episodes(bank)
+        return "heldout" if any((s.seed or 0) >= HELDOUT_FROM for s in specs) else "dev"
 
     def episodes(self, bank: str, **options: Any) -> list[EpisodeSpec]:
         if bank in BANKS:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from kintsugi.domain import Domain, EpisodeSpec, repo_kb
+from kintsugi.domain import BankOptions, Domain, EpisodeSpec, Split, repo_kb
 from kintsugi.errors import DomainError
 
 from .env import MetaWorldEnv
@@ -60,6 +60,18 @@ class MetaWorldDomain(Domain):
             for task in self.tasks(bank)
             for i in range(n)
         ]
+
+    def splits(self) -> Mapping[str, Split]:
+        return {
+            "train": Split("train", "train", f"seeds 0..{SPLIT_SIZE - 1} of every task (--split train, the default)"),
+            "heldout": Split("heldout", "heldout", f"seeds {SPLIT_SIZE}..{2 * SPLIT_SIZE - 1} of every task (--split heldout)"),
+        }
+
+    def split_of(self, bank: str, options: BankOptions = BankOptions()) -> str:
+        split = options.split or "train"
+        if split not in SPLITS:
+            raise DomainError(f"unknown split {split!r} (splits: {', '.join(SPLITS)})")
+        return split
 
     def make_env(self, spec: EpisodeSpec) -> MetaWorldEnv:
         return MetaWorldEnv(spec)

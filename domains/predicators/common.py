@@ -70,7 +70,7 @@ from typing import Any, Callable, ClassVar, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from kintsugi.domain import Domain, EpisodeSpec, Observation, PrimitiveCall, StepResult
+from kintsugi.domain import BankOptions, Domain, EpisodeSpec, Observation, PrimitiveCall, Split, StepResult
 from kintsugi.errors import DomainError
 
 FIXTURES_ENV = "PREDICATORS_FIXTURES"
@@ -574,6 +574,15 @@ class PredicatorsDomain(Domain):
         if not 0 <= k < len(tasks):
             raise DomainError(f"episode {spec.episode_id}: no task {k}")
         return tasks[k]
+
+    def splits(self) -> Mapping[str, Split]:
+        return {
+            "train": Split("train", "train", "upstream's training tasks, default_rng(S) (banks train, train:S): develop here"),
+            "test": Split("test", "heldout", f"upstream's test tasks, default_rng(S + {TEST_SEED_OFFSET}) (banks test, seed:S): report only"),
+        }
+
+    def split_of(self, bank: str, options: BankOptions = BankOptions()) -> str:
+        return self.split_seeds(bank)[0]
 
     def make_env(self, spec: EpisodeSpec) -> PredicatorsEnv:
         return self.env_class(self.model, spec, self.task_of(spec))
