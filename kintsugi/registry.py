@@ -20,6 +20,7 @@ BUILTIN_DOMAINS = {
     "metaworld": "kintsugi.domains.metaworld",
     "robosuite": "kintsugi.domains.robosuite",
     "cover": "kintsugi.domains.predicators.cover",
+    "pybullet_cover": "kintsugi.domains.predicators.pybullet_cover",
     "blocks": "kintsugi.domains.predicators.blocks",
     "painting": "kintsugi.domains.predicators.painting",
 }
