@@ -103,17 +103,77 @@ def cmd_compile(args) -> int:
 
 
 def cmd_solve(args) -> int:
-    from .engine import Engine, load_state
+    from .engine import Engine
+    from .states import check_constants, dumps_state, load_state, next_state
 
     checked = _load(args.kb)
     engine = Engine(checked)
     state = load_state(args.state)
+    check_constants(checked, state)
+    if args.explain:
+        return _solve_explain(args, engine, state)
+    if args.compare:
+        return _solve_compare(args, engine, state)
     decision = engine.decide(state, why_not=args.why_not)
+    if args.emit_next_state:
+        text = dumps_state(next_state(state, decision))
+        if args.emit_next_state == "-":
+            sys.stdout.write(text)
+            return 0 if decision.status in ("action", "done") else errors.EXIT_NO_ACTION
+        Path(args.emit_next_state).write_text(text, encoding="utf-8")
     if args.format == "json":
-        print(json.dumps(decision.to_dict(), indent=2, sort_keys=True, ensure_ascii=False))
+        out = decision.to_dict()
+        out["fields"] = next_state(state, decision)["prev"]
+        print(json.dumps(out, indent=2, sort_keys=True, ensure_ascii=False))
     else:
         print(decision.render())
+        print(_fields_text(decision, args.emit_next_state))
     return 0 if decision.status in ("action", "done") else errors.EXIT_NO_ACTION
+
+
+FIELDS_SHOWN = 20
+
+
+def _fields_text(decision, emitted: str | None) -> str:
+    from .engine import fact_to_asp
+
+    lines = ["", "next state (fields the next step reads as `prev`):"]
+    fields = [fact_to_asp(_frozen(f)) for f in decision.fields]
+    lines += [f"  {f}" for f in fields[:FIELDS_SHOWN]] or ["  (none)"]
+    if len(fields) > FIELDS_SHOWN:
+        lines.append(f"  ... and {len(fields) - FIELDS_SHOWN} more (--emit-next-state FILE writes them all)")
+    if emitted:
+        lines.append(f"written to {emitted}")
+    return "\n".join(lines)
+
+
+def _frozen(v):
+    return tuple(_frozen(x) for x in v) if isinstance(v, (list, tuple)) else v
+
+
+def _solve_explain(args, engine, state) -> int:
+    from .drilldown import explain_atom
+
+    results = [explain_atom(engine, state, a, depth=args.depth) for a in args.explain]
+    if args.format == "json":
+        print(json.dumps([r.to_dict() for r in results], indent=2, sort_keys=True, ensure_ascii=False))
+    else:
+        print("\n\n".join(r.render() for r in results))
+    return 0
+
+
+def _solve_compare(args, engine, state) -> int:
+    from .drilldown import compare
+    from .engine import Engine
+
+    other = Engine(_load(args.compare))
+    other.validate(state)
+    result = compare(engine, other, state)
+    if args.format == "json":
+        print(json.dumps(result.to_dict(), indent=2, sort_keys=True, ensure_ascii=False))
+    else:
+        print(result.render(args.kb, args.compare))
+    return 0
 
 
 def register(add) -> None:
@@ -134,6 +194,10 @@ def register(add) -> None:
 
     sp = add("solve", "decide one state: the chosen action, its rule and the proof tree", cmd_solve)
     sp.add_argument("kb")
-    sp.add_argument("--state", required=True, help='state file: JSON {"facts": [[pred, args...]], "prev": [...]} or ASP facts')
-    sp.add_argument("--why-not", action="store_true", help="also explain the higher-priority rules that did not fire")
+    sp.add_argument("--state", required=True, help='state file, or - for stdin: JSON {"facts": [[pred, args...]], "prev": [...]} or ASP facts (docs/STATE.md)')
+    sp.add_argument("--why-not", action="store_true", help="also explain the higher-priority rules that did not fire (every blocking literal, with values)")
+    sp.add_argument("--explain", action="append", metavar="ATOM", help="why ATOM holds (its proof) or does not (each clause and the literal that blocks it); repeatable, e.g. --explain 'best_prior(N)'")
+    sp.add_argument("--depth", type=int, default=3, help="how many levels --explain follows a missing atom down (default: %(default)s)")
+    sp.add_argument("--compare", metavar="KB2", help="decide the same state under KB2 too: both actions and rules and the first differing proof node")
+    sp.add_argument("--emit-next-state", metavar="FILE", help="write the next step's state (these facts, and this step's fields as prev) as JSON; - for stdout")
     sp.add_argument("--format", choices=("text", "json"), default="text")

@@ -117,53 +117,16 @@ class State:
 
 
 def load_state(path: str | Path) -> State:
-    """Read a state file: JSON ``{"facts": [[pred, args...]], "prev": [...]}`` or ASP facts."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as e:
-        raise StateError(f"cannot read state file {path}: {e.strerror}") from None
-    if p.suffix == ".json" or text.lstrip().startswith("{"):
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise StateError(f"{path}:{e.lineno}:{e.colno}: invalid JSON: {e.msg}") from None
-        if not isinstance(data, dict) or not isinstance(data.get("facts", []), list):
-            raise StateError(f'{path}: a JSON state is an object {{"facts": [[pred, args...], ...], "prev": [...]}}')
-        for name in ("facts", "prev"):
-            for f in data.get(name, []):
-                if not isinstance(f, list) or not f or not isinstance(f[0], str):
-                    raise StateError(f"{path}: every entry of {name!r} is [predicate, args...], got {f!r}")
-        return State.of([tuple(f) for f in data.get("facts", [])], [tuple(f) for f in data.get("prev", [])])
-    return parse_asp_state(text, str(path))
+    """Read a state file (``-`` for stdin): JSON or ASP facts; see docs/STATE.md."""
+    from .states import load_state as _load
+
+    return _load(path)
 
 
 def parse_asp_state(text: str, name: str = "<state>") -> State:
-    facts, prev = [], []
-    symbols: list[clingo.Symbol] = []
-    try:
-        statements: list = []
-        clingo.ast.parse_string(text, statements.append, logger=lambda c, m: None)
-        for stm in statements:
-            if stm.ast_type == clingo.ast.ASTType.Program:
-                continue
-            if stm.ast_type != clingo.ast.ASTType.Rule or len(stm.body) > 0:
-                raise StateError(f"{name}:{stm.location.begin.line}:{stm.location.begin.column}: a state holds facts only, not `{stm}`")
-        ctl = clingo.Control(["--warn=none"], logger=lambda c, m: None)
-        ctl.add("base", [], text)
-        ctl.ground([("base", [])])
-        for a in ctl.symbolic_atoms:
-            if not a.is_fact:
-                raise StateError(f"{name}: a state holds facts only; {a.symbol} is not a fact")
-            symbols.append(a.symbol)
-    except RuntimeError as e:
-        raise StateError(f"{name}: not valid ASP facts ({e})") from None
-    for s in sorted(symbols):
-        if s.name == "prev" and len(s.arguments) == 1:
-            prev.append(symbol_to_fact(s.arguments[0]))
-        else:
-            facts.append(symbol_to_fact(s))
-    return State.of(facts, prev)
+    from .states import parse_asp_state as _parse
+
+    return _parse(text, name)
 
 
 # ------------------------------------------------------------------ decisions
@@ -203,28 +166,9 @@ class Decision:
         }
 
     def render(self) -> str:
-        out = []
-        if self.status == "action":
-            out.append(f"action: {self.action}")
-            out.append(f"rule:   {self.rule_key} (priority {self.priority})")
-            if self.calls:
-                out.append("skill:  " + "; ".join(f"{self.skill} -> {c.render()}" for c in self.calls))
-            if self.effects:
-                out.append("expect: " + ", ".join(self.effects))
-        elif self.status == "done":
-            out.append("done: every active task schema reached its terminal condition")
-        else:
-            out.append("no action: no rule applies to this state")
-        if self.trace:
-            out.append("")
-            out.append("proof:")
-            out.append(self.trace.render())
-        if self.why_not:
-            out.append("")
-            out.append("why not (higher-priority candidates that did not fire):" if self.status == "action" else "why not:")
-            for w in self.why_not:
-                out.append(f"  {w.key} (priority {w.priority}): {w.reason} {w.literal}  [{w.literal_key}]")
-        return "\n".join(out)
+        from .whynot import render_decision
+
+        return render_decision(self)
 
 
 def trace_within_kb(decision: Decision, kb: ir.KB) -> list[str]:

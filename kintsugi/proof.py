@@ -445,7 +445,8 @@ class Prover:
                 found = self.children(clause, sub, depth - 1)
                 if found is not None:
                     kids, height = found
-                    node = ProofNode(pretty(sym), clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else "")
+                    text = f"monitor {clause.key.rsplit('.', 1)[-1]} triggered" if sym.name == "k_trig" and clause.role == "trigger" else pretty(sym)
+                    node = ProofNode(text, clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else "")
                     self.proven[sym] = (height + 1, node)
                     del self.failed[sym]
                     return node
@@ -489,6 +490,8 @@ class Prover:
                 g = ground_atom(l.atom, sub)
                 shown = pretty(g) if g is not None else partial_text(l.atom, sub)
                 text = f"not {'prev ' if l.prev else ''}{shown}"
+                if l.atom.pred == "k_supp" and clause.key.startswith("L5.monitor."):
+                    text = f"not suppressed (no rule protected by {clause.key.rsplit('.', 1)[-1]} fired)"
                 kids.append(ProofNode(text, self._pred_key(l.atom.pred, l.prev, clause.key), "absent"))
             elif isinstance(l, ir.Cmp):
                 kids.append(ProofNode(_ground_cmp(l, sub, self.model), clause.key, "compare"))
@@ -613,8 +616,22 @@ def _ground_cmp(l: ir.Cmp, sub: Sub, model: Model) -> str:
 
 
 @dataclass(frozen=True)
+class Failure:
+    """One literal that blocked a candidate: where it is, as written, and with values."""
+
+    where: str  # guard | precondition of operator X | monitor M | trigger | task step | ...
+    literal: str  # the literal as written in the KB (``N >= patience``)
+    key: str  # the KB entry it names (a predicate's key, or the rule's own)
+    text: str  # what failed, with bindings and values (``stall(5): 5 >= patience (6) fails``)
+    kind: str = ""  # absent | holds | compare | gate | target
+
+    def to_dict(self) -> dict:
+        return {"where": self.where, "literal": self.literal, "key": self.key, "text": self.text, "kind": self.kind}
+
+
+@dataclass(frozen=True)
 class WhyNot:
-    """Why a candidate did not fire: the first body literal that blocked it."""
+    """Why a candidate did not fire: every literal that blocked it, in source order."""
 
     key: str
     name: str
@@ -622,9 +639,10 @@ class WhyNot:
     literal: str
     literal_key: str
     reason: str
+    failures: tuple[Failure, ...] = ()
 
     def to_dict(self) -> dict:
-        return {
+        d = {
             "key": self.key,
             "name": self.name,
             "priority": self.priority,
@@ -632,6 +650,9 @@ class WhyNot:
             "blocked_by_key": self.literal_key,
             "reason": self.reason,
         }
+        if self.failures:
+            d["failures"] = [f.to_dict() for f in self.failures]
+        return d
 
 
 def blocking_literal(clause: CClause, model: Model) -> ir.Literal | None:
@@ -645,4 +666,4 @@ def describe_literal(l: ir.Literal) -> str:
     return l.dsl()
 
 
-__all__ = ["ProofNode", "Model", "Prover", "WhyNot", "join", "blocking_literal", "asp_lit", "field"]
+__all__ = ["ProofNode", "Model", "Prover", "WhyNot", "Failure", "join", "blocking_literal", "asp_lit", "field"]

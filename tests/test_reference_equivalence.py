@@ -459,7 +459,7 @@ def random_state(kbgen: KBGen, rnd: random.Random) -> State:
 # ------------------------------------------------------------------ checks
 
 INTERNAL = [
-    (re.compile(r"monitor #(\d+) triggered\Z"), "trig"),
+    (re.compile(r"monitor (#\d+|\w+) triggered\Z"), "trig"),
     (re.compile(r"monitor #(\d+) suppressed"), "supp"),
     (re.compile(r"step (\w+) of task (\w+) is current\Z"), "on"),
     (re.compile(r"task (\w+)(\(.*\))? is at step (\w+)\Z"), "cur"),
@@ -477,7 +477,8 @@ def _args_text(args: tuple) -> str:
 def internal_holds(kind: str, m: re.Match, model, checked, engine_candidates, fired) -> bool | None:
     """Whether an internal (L5/L7) proof node holds in the reference's model; None if unknown."""
     if kind in ("trig", "supp"):
-        name = list(checked.monitors)[int(m.group(1))]
+        g = m.group(1)
+        name = list(checked.monitors)[int(g[1:])] if g.startswith("#") else g
         return name in (model.triggered if kind == "trig" else model.suppressed)
     if kind == "on":
         step, task = m.group(1), m.group(2)
