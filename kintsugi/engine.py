@@ -29,6 +29,7 @@ from .checker import Checked, check
 from .compiler import Candidate, Program, compile_kb
 from .domain import PrimitiveCall
 from .errors import EngineError, StateError
+from .fastpath import FastPath, Unsupported
 from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom, index_clauses, name_anonymous, partial_text
 from .syntax import kb_from_modules, load_modules
 
@@ -193,7 +194,7 @@ def trace_within_kb(decision: Decision, kb: ir.KB) -> list[str]:
 class Engine:
     """Compiled KB ready to decide. Construct with :meth:`from_file` or from a KB object."""
 
-    def __init__(self, kb: ir.KB | Checked, *, cache_size: int = CACHE_SIZE):
+    def __init__(self, kb: ir.KB | Checked, *, cache_size: int = CACHE_SIZE, fast: bool = True):
         self.checked = kb if isinstance(kb, Checked) else check(kb)
         self.kb = self.checked.kb
         self.program: Program = compile_kb(self.checked)
@@ -216,7 +217,14 @@ class Engine:
         self.named_clauses = [name_anonymous(c) for c in self.program.clauses]
         self.cache: OrderedDict = OrderedDict()
         self.cache_size = cache_size
-        self.stats = {"decisions": 0, "cache_hits": 0, "solves": 0}
+        self.stats = {"decisions": 0, "cache_hits": 0, "solves": 0, "fast": 0}
+        #: the Python fast path (kintsugi.fastpath); None when off or the program is outside it
+        self.fast = None
+        if fast:
+            try:
+                self.fast = FastPath(self)
+            except Unsupported:
+                self.fast = None
 
     @classmethod
     def from_file(cls, path: str | Path, **kw) -> "Engine":
@@ -259,6 +267,12 @@ class Engine:
         self.stats["solves"] += 1
         return ctl
 
+    def solve(self, state: State) -> Model:
+        """The fresh-solve path: ground the program with the state's facts in a new Control."""
+        lines = [fact_to_asp(f) + "." for f in state.facts]
+        lines += [f"prev({fact_to_asp(f)})." for f in state.prev]
+        return Model(self._ground("\n".join(lines)), self.input_preds)
+
     def decide(self, state: State, *, why_not: bool = False, validate: bool = True, trace: bool = True) -> Decision:
         """Decide one state. ``trace=False`` skips the proof (the action, rule and skill call
         are the same; effects then show unbound precondition variables); rollouts use it
@@ -272,10 +286,15 @@ class Engine:
             return hit
         if validate:
             self.validate(state)
-        lines = [fact_to_asp(f) + "." for f in state.facts]
-        lines += [f"prev({fact_to_asp(f)})." for f in state.prev]
-        ctl = self._ground("\n".join(lines))
-        decision = self._decide_from(Model(ctl, self.input_preds), why_not, trace)
+        decision = None
+        if self.fast is not None and not why_not:
+            try:
+                decision = self._decide_from(self.fast.model(state), why_not, trace)
+                self.stats["fast"] += 1
+            except Unsupported:
+                decision = None
+        if decision is None:
+            decision = self._decide_from(self.solve(state), why_not, trace)
         self.cache[key] = decision
         if len(self.cache) > self.cache_size:
             self.cache.popitem(last=False)
