@@ -93,6 +93,30 @@ def test_fixture_observations_agree_with_the_model(domain, engine):
     assert held_seen == {"Holding(block0:block)", "Holding(block1:block)"}
 
 
+@needs_fixture
+def test_fixture_transitions_replay_in_this_scene(domain):
+    """Each fixture transition (upstream's executed oracle steps of task 0: moves, the grasp
+    of block0 at step 42, the releases at steps 16 and 67), replayed from the fixture's own
+    pre-state and joints: the same next-state atoms, and features within 1e-3 (0.7 mm) of
+    upstream's physics. Not 1e-9: another robot model, IK and solver state (README)."""
+    from kintsugi.domains.predicators.cover.env import hand_regions
+
+    fx = C.load_fixture("pybullet_cover", SEEDS[0])
+    w = sim.world()
+    worst = 0.0
+    for tr in fx["transitions"]:
+        s = domain.model.state_from_json(tr["state"])
+        expected = domain.model.state_from_json(tr["next_state"])
+        w.reset(s, use_joints=True)
+        w.obs = s  # the finger reference of the step is the observed pre-state, as upstream
+        got = w.step(np.array(tr["action"], dtype=np.float32), hand_regions(s))
+        assert domain.model.abstract(got) == domain.model.abstract(expected), f"step {tr['step']}"
+        diff = max(abs(a - b) for oa, ob in zip(got.objects, expected.objects) for a, b in zip(oa.values, ob.values))
+        assert diff < 1e-3, f"step {tr['step']}: {diff}"
+        worst = max(worst, diff)
+    assert worst > 0.0  # a different simulator state, not a copy
+
+
 def test_hand_region_rule_and_observation(domain):
     spec = domain.episodes("seed:0", episodes=3)[2]  # hand empty at 0.5
     env = domain.make_env(spec)

@@ -164,21 +164,26 @@ class CoverWorld:
         return body
 
     # ------------------------------------------------------------------ reset
-    def reset(self, state: State) -> State:
+    def reset(self, state: State, use_joints: bool = False) -> State:
+        """Upstream's reset: the robot by IK to the state's hand (or, with ``use_joints``, to
+        the state's own ``simulator_state``), blocks at their poses (a held one 1 cm below
+        the tool, attached), targets at theirs."""
         p, cid = self.p, self.cid
         if self.constraint is not None:
             p.removeConstraint(self.constraint, physicsClientId=cid)
         self.constraint = self.held = None
         held_any = any(state.get(b, "grasp") != -1 for b in state.names("block"))
-        q = self.kin.reset_joints(float(state.get(ROBOT_NAME, "hand")), held_any)
+        joints = state.extra_value("simulator_state") if use_joints else None
+        q = [float(v) for v in joints] if joints is not None else self.kin.reset_joints(float(state.get(ROBOT_NAME, "hand")), held_any)
         for j, v in zip(ARM_JOINTS, q):
             p.resetJointState(self.robot, j, v, targetVelocity=0.0, physicsClientId=cid)
         p.setJointMotorControlArray(self.robot, ARM_JOINTS, p.POSITION_CONTROL, targetPositions=q, physicsClientId=cid)
+        tool_z = self.kin.tool_pose(q)[0][2] if joints is not None else WORKSPACE_Z
         self.names = {}
         for body, name in zip(self.blocks, state.names("block")):
             self.names[body] = name
             held = state.get(name, "grasp") != -1
-            z = WORKSPACE_Z - OFFSET if held else TABLE_HEIGHT + OBJ_LEN_HGT * 0.5
+            z = tool_z - OFFSET if held else TABLE_HEIGHT + OBJ_LEN_HGT * 0.5
             p.resetBasePositionAndOrientation(body, (WORKSPACE_X, to_world_y(float(state.get(name, "pose"))), z), (0, 0, 0, 1), physicsClientId=cid)
             p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=cid)
             if held:
