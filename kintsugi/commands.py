@@ -53,7 +53,7 @@ def cmd_run(args) -> int:
 
     domain, specs, kb = _specs(args)
     t0 = time.perf_counter()
-    records = run_bank(args.domain, specs, kb, workers=args.workers, progress=not args.no_progress, label=f"{args.domain}:{args.bank}", save_states=args.save_states)
+    records = run_bank(args.domain, specs, kb, workers=args.workers, progress=not args.no_progress, label=f"{args.domain}:{args.bank}", save_states=args.save_states, save_traces=args.save_traces)
     summary = summarize(records, wall_s=time.perf_counter() - t0)
     summary.update(domain=args.domain, bank=args.bank, kb=str(kb), kb_sha=kb_digest(kb), zero_llm_calls=True, llm_calls=0, workers=args.workers)
     _print_summary(f"KB policy {kb}", summary)
@@ -213,7 +213,8 @@ def register(add) -> None:
     sp = add("run", "roll the KB policy out over a bank of episodes (no LLM calls)", cmd_run)
     _common(sp)
     sp.add_argument("--out", help="folder for per-episode records and failed traces (default: runs/...)")
-    sp.add_argument("--save-states", metavar="DIR", help="write every step's state as JSON (for `kintsugi solve`)")
+    sp.add_argument("--save-states", metavar="DIR", help="write every step's state as JSON, with the decision taken (for `kintsugi solve`)")
+    sp.add_argument("--save-traces", choices=("failed", "all"), default="failed", help="proof traces of every step of the failed episodes (default) or of all episodes (traces.jsonl); read them with `kintsugi trace`")
     sp.add_argument("--baseline", default="none", help="also run a peer baseline of the domain: a name, all, or none")
     sp = add("ablate", "run the KB with each layer (or named entries) removed and print the success table", cmd_ablate)
     _common(sp)

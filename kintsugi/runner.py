@@ -44,10 +44,10 @@ class EpisodeRecord:
         return d
 
 
-def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: bool = True, save_states: str | None = None) -> EpisodeRecord:
+def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: bool = True, save_states: str | None = None, save_traces: str = "failed") -> EpisodeRecord:
     """Roll one episode out. Decisions are taken without proofs (the choice is the same);
-    when the episode fails and ``keep_log`` is set, every step is decided again with its
-    proof trace (and why-not on the last state) for the failure report."""
+    when the episode fails (or always, with ``save_traces="all"``) and ``keep_log`` is set,
+    every step is decided again with its proof trace (and why-not on the last state)."""
     t0 = time.perf_counter()
     engine_s = env_s = 0.0
     steps: list[tuple[State, dict]] = []
@@ -68,7 +68,8 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
             if save_states:
                 folder = Path(save_states) / spec.episode_id.replace("/", "_")
                 folder.mkdir(parents=True, exist_ok=True)
-                (folder / f"step_{step:03d}.json").write_text(json.dumps(state.to_json(), indent=1) + "\n", encoding="utf-8")
+                saved = {**state.to_json(), "decision": {"status": decision.status, "action": decision.action, "rule_key": decision.rule_key, "calls": [c.render() for c in decision.calls]}}
+                (folder / f"step_{step:03d}.json").write_text(json.dumps(saved, indent=1) + "\n", encoding="utf-8")
             steps.append((state, entry))
             if decision.status != "action":
                 rec.no_action = decision.status == "none"
@@ -95,7 +96,7 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
             env.close()
     rec.engine_s = engine_s
     rec.env_s = env_s
-    if not rec.success and keep_log:
+    if keep_log and (not rec.success or save_traces == "all"):
         rec.steps_log = _explain_steps(engine, steps)
     rec.wall_s = time.perf_counter() - t0
     return rec
@@ -123,16 +124,17 @@ def _explain_steps(engine: Engine, steps: list[tuple[State, dict]]) -> list[dict
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(domain_name: str, kb_path: str, save_states: str | None = None) -> None:
+def _init_worker(domain_name: str, kb_path: str, save_states: str | None = None, save_traces: str = "failed") -> None:
     from .registry import get_domain
 
     _WORKER["domain"] = get_domain(domain_name)
     _WORKER["engine"] = Engine.from_file(kb_path)
     _WORKER["save_states"] = save_states
+    _WORKER["save_traces"] = save_traces
 
 
 def _work(spec: EpisodeSpec) -> EpisodeRecord:
-    return run_episode(_WORKER["engine"], _WORKER["domain"], spec, save_states=_WORKER.get("save_states"))
+    return run_episode(_WORKER["engine"], _WORKER["domain"], spec, save_states=_WORKER.get("save_states"), save_traces=_WORKER.get("save_traces", "failed"))
 
 
 def _baseline_work(args) -> dict:
@@ -156,18 +158,19 @@ def run_bank(
     progress: bool = True,
     label: str = "kb",
     save_states: str | None = None,
+    save_traces: str = "failed",
 ) -> list[EpisodeRecord]:
     """Run every episode; results come back in bank order whatever the worker count."""
     bar = _progress(len(specs), label, progress)
     out: list[EpisodeRecord] = []
     if workers <= 1:
-        _init_worker(domain_name, kb_path, save_states)
+        _init_worker(domain_name, kb_path, save_states, save_traces)
         for spec in specs:
             out.append(_work(spec))
             bar(out[-1].success)
     else:
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(domain_name, kb_path, save_states), maxtasksperchild=200) as pool:
+        with ctx.Pool(workers, initializer=_init_worker, initargs=(domain_name, kb_path, save_states, save_traces), maxtasksperchild=200) as pool:
             for rec in pool.imap(_work, specs, chunksize=1):
                 out.append(rec)
                 bar(rec.success)
@@ -267,6 +270,10 @@ def write_records(out_dir: str | Path, records: list[EpisodeRecord], summary: di
         for r in records:
             if not r.success:
                 f.write(json.dumps({"episode_id": r.episode_id, "family": r.family, "error": r.error, "steps": r.steps_log}, sort_keys=True) + "\n")
+    if any(r.success and r.steps_log for r in records):  # run --save-traces all
+        with open(out / "traces.jsonl", "w", encoding="utf-8") as f:
+            for r in records:
+                f.write(json.dumps({"episode_id": r.episode_id, "family": r.family, "success": r.success, "error": r.error, "steps": r.steps_log}, sort_keys=True) + "\n")
     (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     return out
 
