@@ -199,7 +199,7 @@ def cmd_episodes(args) -> int:
         out.update(env=args.domain, seed=seeds.pop())
     if entries and all({"objects", "goal", "init_atoms"} <= set(e) for e in entries):
         # the fixtures' own layout, parallel to `episodes`: tasks[k] = {objects, goal}
-        out["tasks"] = [{"objects": e["objects"], "goal": e["goal"]} for e in entries]
+        out["tasks"] = [{k: e[k] for k in ("objects", "simulator_state", "goal") if k in e} for e in entries]
         out["init_atoms"] = [e["init_atoms"] for e in entries]
     text = json.dumps(out, indent=1)
     if args.json == "-":

@@ -47,3 +47,14 @@ def test_json_to_a_file_and_the_train_bank(tmp_path, capsys):
 def test_bad_banks_and_domains_exit_5(capsys, argv):
     assert main(["episodes", *argv]) == 5
     assert capsys.readouterr().err.strip()
+
+
+@pytest.mark.skipif(not C.fixture_seeds("pybullet_cover"), reason="pybullet_cover fixture not available")
+def test_pybullet_cover_tasks_carry_the_robot_joints(capsys):
+    pytest.importorskip("pybullet")
+    fx = C.load_fixture("pybullet_cover", 0)
+    out = _json(capsys, ["episodes", "--domain", "pybullet_cover", "--bank", "seed:0", "--episodes", "5", "--json"])
+    for task, ft, atoms, fa in zip(out["tasks"], fx["tasks"], out["init_atoms"], fx["init_atoms"]):
+        assert list(task) == list(ft) == ["objects", "simulator_state", "goal"]
+        assert task["objects"] == ft["objects"] and task["goal"] == ft["goal"] and atoms == fa
+        assert len(task["simulator_state"]) == 9  # this IK's joints (README: not upstream's values)

@@ -154,6 +154,14 @@ class CoverWorld:
         self.obs: State | None = None
         self.fresh = True
 
+    def _fresh_objects(self) -> None:
+        """New block and target bodies, so that no contact or broad-phase history of an earlier
+        episode reaches this one (an episode's trajectory does not depend on what ran before)."""
+        for body in self.blocks + self.targets:
+            self.p.removeBody(body, physicsClientId=self.cid)
+        self.blocks = [self._box(w, OBJ_LEN_HGT) for w in BLOCK_WIDTHS]
+        self.targets = [self._box(w, TARGET_HEIGHT) for w in TARGET_WIDTHS]
+
     def _box(self, width: float, height: float) -> int:
         p, cid = self.p, self.cid
         half = (OBJ_LEN_HGT / 2, width / MAX_WIDTH * MAX_OBJ_WIDTH / 2, height / 2)
@@ -172,6 +180,7 @@ class CoverWorld:
         if self.constraint is not None:
             p.removeConstraint(self.constraint, physicsClientId=cid)
         self.constraint = self.held = None
+        self._fresh_objects()
         held_any = any(state.get(b, "grasp") != -1 for b in state.names("block"))
         joints = state.extra_value("simulator_state") if use_joints else None
         q = [float(v) for v in joints] if joints is not None else self.kin.reset_joints(float(state.get(ROBOT_NAME, "hand")), held_any)
