@@ -40,6 +40,7 @@ from .proof import Model
 IDENT_RE = re.compile(r"[a-z_][A-Za-z0-9_']*\Z")
 INT_MIN, INT_MAX = -(2**31), 2**31 - 1
 SPECIAL = ("k_best", "k_win")
+MEMO_SIZE = 20_000  # memoised components (all cleared when full: bounded memory)
 CAND = "k_fires#"  # dependency-graph node of one candidate's k_fires atoms
 
 
@@ -608,6 +609,9 @@ class FastPath:
         self.static: dict[tuple, Rel] = {}
         self._plans: dict[tuple, tuple] = {}
         self._facts: dict[tuple, tuple] = {}
+        #: decide on change: a dynamic component's atoms, keyed by the input relations it reads
+        self.memo: dict[tuple, Any] = {}
+        self.memo_size = MEMO_SIZE
 
     # dependency graph: a node is a predicate key or (CAND, i), candidate i's k_fires atoms
     def _reads(self, node: tuple) -> set[tuple]:
@@ -679,6 +683,33 @@ class FastPath:
                     dynamic.add(n)
                     changed = True
         self.is_static = {n: n not in dynamic for n in nodes}
+        # the S0 / previous-step relations each node reads, transitively: a dynamic
+        # component's atoms are a function of exactly these (the program is stratified)
+        self.inputs_of: dict[tuple, tuple] = {}
+        memo: dict[frozenset, frozenset] = {}
+
+        def ins(comp: frozenset) -> frozenset:
+            got = memo.get(comp)
+            if got is None:
+                out: set = set()
+                for n in comp:
+                    for m in graph[n] | self._reads(n):
+                        if m in self.inputs or m[0].startswith("prev:"):
+                            out.add(m)
+                        elif m in graph and m not in comp:
+                            out |= ins(self.scc[m])
+                got = memo[comp] = frozenset(out)
+            return got
+
+        limit = sys.getrecursionlimit()
+        sys.setrecursionlimit(max(limit, 10 * len(nodes) + 1000))
+        try:
+            for comp in set(self.scc.values()):
+                keys = tuple(sorted(ins(comp)))
+                for n in comp:
+                    self.inputs_of[n] = keys
+        finally:
+            sys.setrecursionlimit(limit)
 
     def plan_of(self, key: tuple) -> tuple:
         """(members, clauses, recursive) of the component that defines ``key``."""
@@ -722,7 +753,7 @@ class Evaluation:
             rels.setdefault(key, Rel()).tuples.add(args)
             prev_all.add(((f[0], *args) if args else f[0],))
         self.rels[("prev", 1)] = Rel(prev_all)
-        self._winner: tuple | None = None
+        self._fs: dict[tuple, frozenset] = {}
 
     def rel(self, key: tuple) -> Rel:
         r = self.rels.get(key)
@@ -746,8 +777,32 @@ class Evaluation:
             return r
         if key not in fp.clauses:
             return EMPTY
+        mkey = self._memo_key(key)
+        hit = fp.memo.get(mkey)
+        if hit is not None:
+            self.rels.update(hit)
+            return self.rels[key]
         self._compute(key, self.rels)
+        members = fp.plan_of(key)[0]
+        self._remember(mkey, {m: self.rels[m] for m in members})
         return self.rels[key]
+
+    def _memo_key(self, node: tuple) -> tuple:
+        fs = self._fs
+        parts = []
+        for k in self.fp.inputs_of.get(node, ()):
+            f = fs.get(k)
+            if f is None:
+                r = self.rels.get(k)
+                f = fs[k] = frozenset(r.tuples) if r is not None else frozenset()
+            parts.append(f)
+        return (node, *parts)
+
+    def _remember(self, mkey: tuple, value) -> None:
+        memo = self.fp.memo
+        if len(memo) >= self.fp.memo_size:
+            memo.clear()
+        memo[mkey] = value
 
     def _compute(self, key: tuple, store: dict) -> None:
         members, clauses, recursive = self.fp.plan_of(key)
@@ -774,13 +829,17 @@ class Evaluation:
     def fires(self, index: int) -> set:
         got = self.cands.get(index)
         if got is None:
-            got = set()
+            mkey = self._memo_key((CAND, index))
+            got = self.fp.memo.get(mkey)
+            if got is None:
+                got = set()
+                for c in self.fp.cand_clauses.get(index, []):
+                    for env in c.plan.run(self, {}):
+                        vals = tuple(f(env) for f in c.head)
+                        if None not in vals:
+                            got.add(vals)
+                self._remember(mkey, got)
             self.cands[index] = got
-            for c in self.fp.cand_clauses.get(index, []):
-                for env in c.plan.run(self, {}):
-                    vals = tuple(f(env) for f in c.head)
-                    if None not in vals:
-                        got.add(vals)
         return got
 
     def _select(self) -> None:

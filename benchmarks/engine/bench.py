@@ -1,12 +1,17 @@
-"""Decision latency and memory of the clingo executor, beside the pure-Python reference.
+"""Decision latency and memory of the engine, beside its fresh-solve path and two baselines.
 
     python benchmarks/engine/bench.py            # full grid R in {20,100,1000} x F in {50,500,5000}
     python benchmarks/engine/bench.py --quick    # a smaller grid
+    python benchmarks/engine/bench.py --stages   # per-stage breakdown at R=100/F=500 only
 
-For every cell: p50/p95 milliseconds per decision over distinct states (no cache hits),
-the same for kintsugi.reference (plain Python first-match on the same KB and states),
-their ratio, the cost of a cache hit, and peak RSS. Then RSS growth over 10,000
-decisions with the cache disabled. Prints a Markdown table (paste into RESULTS.md).
+For every cell, over distinct states (no decision-cache hits), interleaved state by
+state: p50/p95 ms per decision of the engine (fast path), of the same engine grounding
+every state with clingo (``Engine(fast=False)``), of a first-match pure-Python
+interpreter (``firstmatch.py``: rules in priority order, no proof) and of
+kintsugi.reference (plain-Python bottom-up evaluator); the engine's ratio to the
+first-match baseline; the cost of a cache hit; peak RSS. Then the per-stage breakdown
+(facts, ground/evaluate, select, proof) of both paths at R=100/F=500 and the RSS growth
+over ``--decisions`` decisions with the cache off. Prints Markdown (paste into RESULTS.md).
 """
 
 from __future__ import annotations
@@ -22,10 +27,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from firstmatch import FirstMatch  # noqa: E402
 from synth import synthetic_kb, synthetic_state  # noqa: E402
 
 from kintsugi.checker import check  # noqa: E402
-from kintsugi.engine import Engine, State  # noqa: E402
+from kintsugi.engine import Engine, State, fact_to_asp  # noqa: E402
+from kintsugi.fastpath import FastModel  # noqa: E402
+from kintsugi.proof import Model  # noqa: E402
 from kintsugi.reference import ReferenceInterpreter  # noqa: E402
 from kintsugi.syntax import kb_from_text  # noqa: E402
 
@@ -46,38 +54,93 @@ def pct(xs: list[float], q: float) -> float:
 def cell(rules: int, facts: int, n: int) -> dict:
     checked = check(kb_from_text(synthetic_kb(rules), f"synth{rules}.kb"))
     engine = Engine(checked)
+    fresh = Engine(checked, fast=False)
+    first = FirstMatch(checked)
     ref = ReferenceInterpreter(checked)
     states = [State.of(synthetic_state(facts, seed)) for seed in range(n)]
-    engine.decide(states[0])
-    ref.decide(states[0])
-    t_eng, t_ref = [], []
+    for d in (engine, fresh, ref):
+        d.decide(states[0])
+    first.decide(states[0].facts)
+    times: dict[str, list[float]] = {"eng": [], "fresh": [], "first": [], "ref": []}
     agree = 0
     for s in states[1:]:
         t = time.perf_counter()
         d = engine.decide(s)
-        t_eng.append((time.perf_counter() - t) * 1000)
+        times["eng"].append((time.perf_counter() - t) * 1000)
+        t = time.perf_counter()
+        f = fresh.decide(s)
+        times["fresh"].append((time.perf_counter() - t) * 1000)
+        t = time.perf_counter()
+        m = first.decide(s.facts)
+        times["first"].append((time.perf_counter() - t) * 1000)
         t = time.perf_counter()
         r = ref.decide(s)
-        t_ref.append((time.perf_counter() - t) * 1000)
-        agree += int(r.action == d.action and r.rule_key == d.rule_key)
+        times["ref"].append((time.perf_counter() - t) * 1000)
+        fm = m or (None, None)
+        agree += int(r.action == d.action == f.action == fm[1] and r.rule_key == d.rule_key == f.rule_key == fm[0] and d.to_dict() == f.to_dict())
     t = time.perf_counter()
     for _ in range(200):
         engine.decide(states[1])
     hit_us = (time.perf_counter() - t) / 200 * 1e6
-    return {
-        "R": rules,
-        "F": facts,
-        "eng_p50": statistics.median(t_eng),
-        "eng_p95": pct(t_eng, 0.95),
-        "ref_p50": statistics.median(t_ref),
-        "ref_p95": pct(t_ref, 0.95),
-        "hit_us": hit_us,
-        "agree": f"{agree}/{len(states) - 1}",
-        "rss": rss_mb(),
-    }
+    out = {"R": rules, "F": facts, "hit_us": hit_us, "agree": f"{agree}/{len(states) - 1}", "rss": rss_mb()}
+    for k, v in times.items():
+        out[k + "_p50"] = statistics.median(v)
+        out[k + "_p95"] = pct(v, 0.95)
+    return out
 
 
-def rss_growth(decisions: int, rules: int = 100, facts: int = 50) -> tuple[float, float, float]:
+def stages(rules: int = 100, facts: int = 500, n: int = 41) -> dict[str, dict[str, float]]:
+    """Median ms per stage over distinct states, both paths interleaved.
+
+    fresh solve: facts = rendering the state as ASP text, ground = clingo grounding,
+    select = reading the winner, fields, tasks and binding the skill, proof = the proof tree.
+    fast path: facts = the state's relations, ground = first-match evaluation down to the
+    winner, select and proof as above."""
+    checked = check(kb_from_text(synthetic_kb(rules), f"synth{rules}.kb"))
+    eng = Engine(checked, cache_size=0)
+    states = [State.of(synthetic_state(facts, seed)) for seed in range(n)]
+    out: dict[str, dict[str, list[float]]] = {"fresh solve": {}, "fast path": {}}
+
+    def add(path: str, stage: str, dt: float) -> None:
+        out[path].setdefault(stage, []).append(dt * 1000)
+
+    for s in states:
+        t0 = time.perf_counter()
+        text = "\n".join([fact_to_asp(f) + "." for f in s.facts] + [f"prev({fact_to_asp(f)})." for f in s.prev])
+        t1 = time.perf_counter()
+        ctl = eng._ground(text)
+        t2 = time.perf_counter()
+        eng._decide_from(Model(ctl, eng.input_preds), False, False)
+        t3 = time.perf_counter()
+        ctl = eng._ground(text)
+        t4 = time.perf_counter()
+        eng._decide_from(Model(ctl, eng.input_preds), False, True)
+        t5 = time.perf_counter()
+        add("fresh solve", "facts", t1 - t0)
+        add("fresh solve", "ground", t2 - t1)
+        add("fresh solve", "select", t3 - t2)
+        add("fresh solve", "proof", (t5 - t4) - (t3 - t2))
+        eng.fast.memo.clear()
+        t0 = time.perf_counter()
+        m = eng.fast.model(s)
+        t1 = time.perf_counter()
+        m.lookup("k_win", 3)
+        t2 = time.perf_counter()
+        eng._decide_from(m, False, False)
+        t3 = time.perf_counter()
+        eng.fast.memo.clear()
+        m = eng.fast.model(s)
+        t4 = time.perf_counter()
+        eng._decide_from(m, False, True)
+        t5 = time.perf_counter()
+        add("fast path", "facts", t1 - t0)
+        add("fast path", "ground", t2 - t1)
+        add("fast path", "select", t3 - t2)
+        add("fast path", "proof", (t5 - t4) - (t3 - t1))
+    return {p: {k: statistics.median(v) for k, v in st.items()} for p, st in out.items()}
+
+
+def rss_growth(decisions: int, rules: int = 100, facts: int = 500) -> tuple[float, float, float]:
     engine = Engine(check(kb_from_text(synthetic_kb(rules), "synth.kb")), cache_size=0)
     pool = [State.of(synthetic_state(facts, seed)) for seed in range(500)]
     for s in pool[:50]:
@@ -95,22 +158,32 @@ def rss_growth(decisions: int, rules: int = 100, facts: int = 50) -> tuple[float
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--decisions", type=int, default=10_000)
+    ap.add_argument("--stages", action="store_true", help="only the per-stage breakdown at R=100/F=500")
+    ap.add_argument("--decisions", type=int, default=100_000, help="decisions for the RSS growth run (0: skip)")
     args = ap.parse_args()
-    grid = [(20, 50), (100, 500), (1000, 500)] if args.quick else [(r, f) for r in (20, 100, 1000) for f in (50, 500, 5000)]
-    print(f"clingo executor vs plain-Python reference; {os.cpu_count()} cores; ms per decision over distinct states\n")
-    print("| rules R | facts F | kintsugi p50 | p95 | reference p50 | p95 | ratio p50 | cache hit | same action | RSS MB |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for r, f in grid:
-        n = 41 if f <= 500 else 11
-        c = cell(r, f, n)
-        print(
-            f"| {c['R']} | {c['F']} | {c['eng_p50']:.2f} | {c['eng_p95']:.2f} | {c['ref_p50']:.2f} | {c['ref_p95']:.2f} "
-            f"| {c['eng_p50'] / c['ref_p50']:.1f}x | {c['hit_us']:.1f} us | {c['agree']} | {c['rss']:.0f} |",
-            flush=True,
-        )
-    start, end, ms = rss_growth(args.decisions)
-    print(f"\nRSS over {args.decisions} decisions (R=100, F=50, cache off, 500 distinct states): {start:.1f} MB -> {end:.1f} MB (growth {end - start:+.1f} MB), {ms:.2f} ms/decision")
+    if not args.stages:
+        grid = [(20, 50), (100, 500), (1000, 500)] if args.quick else [(r, f) for r in (20, 100, 1000) for f in (50, 500, 5000)]
+        print(f"engine (fast path) vs its fresh clingo solve, a first-match Python interpreter and the reference; {os.cpu_count()} cores; ms per decision over distinct states\n")
+        print("| rules R | facts F | engine p50 | p95 | fresh solve p50 | p95 | first-match p50 | p95 | reference p50 | engine / first-match | cache hit | same decision | RSS MB |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for r, f in grid:
+            n = 41 if f <= 500 else 11
+            c = cell(r, f, n)
+            print(
+                f"| {c['R']} | {c['F']} | {c['eng_p50']:.2f} | {c['eng_p95']:.2f} | {c['fresh_p50']:.2f} | {c['fresh_p95']:.2f} "
+                f"| {c['first_p50']:.2f} | {c['first_p95']:.2f} | {c['ref_p50']:.2f} | {c['eng_p50'] / c['first_p50']:.1f}x "
+                f"| {c['hit_us']:.1f} us | {c['agree']} | {c['rss']:.0f} |",
+                flush=True,
+            )
+    st = stages()
+    print("\nper-stage median ms at R=100/F=500 (facts, ground = clingo grounding or fast-path evaluation, select, proof):\n")
+    print("| path | facts | ground | select | proof | total without proof |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for path, v in st.items():
+        print(f"| {path} | {v['facts']:.2f} | {v['ground']:.2f} | {v['select']:.2f} | {v['proof']:.2f} | {v['facts'] + v['ground'] + v['select']:.2f} |", flush=True)
+    if args.decisions:
+        start, end, ms = rss_growth(args.decisions)
+        print(f"\nRSS over {args.decisions} decisions (R=100, F=500, cache off, 500 distinct states): {start:.1f} MB -> {end:.1f} MB (growth {end - start:+.1f} MB), {ms:.2f} ms/decision")
 
 
 if __name__ == "__main__":
