@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 
-from . import commands, commands_edit, commands_kb, commands_trace, errors
+from . import commands, commands_edit, commands_kb, commands_report, commands_trace, errors
 from .errors import KintsugiError
 
 EPILOG = "exit codes:\n" + "\n".join(f"  {code:>3}  {text}" for code, text in errors.EXIT_CODES.items())
@@ -28,6 +28,7 @@ COMMAND_GROUPS = (
     commands.register,  # run, ablate, domains
     commands_edit.register,  # apply, verify, gate, evolve, export, diff-schema, ledger
     commands_trace.register,  # trace
+    commands_report.register,  # report
 )
 
 

@@ -43,6 +43,9 @@ def cmd_check(args) -> int:
     except KBError as e:
         if args.format == "json":
             print(json.dumps({"ok": False, "diagnostics": [d.as_dict() for d in e.diagnostics]}, indent=2))
+        elif args.format == "gnu":
+            for d in e.diagnostics:
+                print(gnu_line(d))
         else:
             print(e.render(), file=sys.stderr)
         return e.exit_code
@@ -50,6 +53,10 @@ def cmd_check(args) -> int:
     layers: dict[str, int] = {}
     for e in kb.entries:
         layers[e.layer] = layers.get(e.layer, 0) + 1
+    if args.format == "gnu":
+        for w in checked.warnings:
+            print(gnu_line(w))
+        return 0
     if args.format == "json":
         print(json.dumps({"ok": True, "kb": kb.name, "entries": len(kb.entries), "layers": layers, "diagnostics": [d.as_dict() for d in checked.warnings]}, indent=2))
     else:
@@ -60,6 +67,16 @@ def cmd_check(args) -> int:
     return 0
 
 
+def gnu_line(d) -> str:
+    """``file:line:col: severity: message [code]`` (GNU style, read by editors and CI problem matchers)."""
+    sev = d.severity if d.severity in ("error", "warning", "note") else "error"
+    where = f"{d.span.file}:{d.span.line}:{max(1, d.span.column)}" if d.span and d.span.line else (d.span.file if d.span else "kintsugi")
+    key = f"{d.key}: " if d.key else ""
+    notes = "".join(f"; note: {n}" for n in d.notes)
+    message = " ".join(f"{key}{d.message}{notes}".split())
+    return f"{where}: {sev}: {message} [{d.code}]"
+
+
 def _sources():
     from .errors import SourceCache
 
@@ -67,17 +84,28 @@ def _sources():
 
 
 def cmd_fmt(args) -> int:
+    """Print, check (--check: exit 1 if a file would change) or rewrite (--write) KB files.
+
+    Every file is looked at even when one does not parse (pre-commit passes many at once);
+    a file that does not parse or cannot be read makes the exit code 2."""
+    from .errors import KBError
     from .syntax import format_module, parse_text
 
     status = 0
+    broken = False
     for path in args.files:
         p = Path(path)
         try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as e:
-            raise errors.KBSyntaxError([errors.Diagnostic("include", f"cannot read {path}: {e.strerror}", errors.Span(path))])
-        module = parse_text(text, path)
-        out = format_module(module)
+            try:
+                text = p.read_text(encoding="utf-8")
+            except (OSError, UnicodeDecodeError) as e:
+                why = getattr(e, "strerror", None) or str(e)
+                raise errors.KBSyntaxError([errors.Diagnostic("include", f"cannot read {path}: {why}", errors.Span(path))])
+            out = format_module(parse_text(text, path))
+        except KBError as e:
+            print(e.render(), file=sys.stderr)
+            broken = True
+            continue
         if args.check:
             if out != text:
                 print(f"would reformat {path}", file=sys.stderr)
@@ -90,7 +118,7 @@ def cmd_fmt(args) -> int:
                 print(f"reformatted {path}", file=sys.stderr)
         else:
             sys.stdout.write(out)
-    return status
+    return errors.EXIT_KB_ERROR if broken else status
 
 
 def cmd_compile(args) -> int:
@@ -125,6 +153,10 @@ def cmd_solve(args) -> int:
         out = decision.to_dict()
         out["fields"] = next_state(state, decision)["prev"]
         print(json.dumps(out, indent=2, sort_keys=True, ensure_ascii=False))
+    elif args.format == "html":
+        from .report import decision_html
+
+        sys.stdout.write(decision_html(checked, decision, state, kb_path=args.kb, state_path=args.state))
     else:
         print(decision.render())
         print(_fields_text(decision, args.emit_next_state))
@@ -180,7 +212,7 @@ def register(add) -> None:
     sp = add("check", "type-check a KB and report every error with file:line:col", cmd_check)
     sp.add_argument("kb", help="root .kb file (includes are followed)")
     sp.add_argument("--ledger", help="also verify that every @prov(\"ledger:<id>\") stamp names an accepted proposal of this SQLite ledger")
-    sp.add_argument("--format", choices=("text", "json"), default="text")
+    sp.add_argument("--format", choices=("text", "json", "gnu"), default="text", help="gnu: one `file:line:col: severity: message [code]` line per diagnostic on stdout")
 
     sp = add("fmt", "print KB files in the canonical format", cmd_fmt)
     sp.add_argument("files", nargs="+", help=".kb files")
@@ -200,4 +232,4 @@ def register(add) -> None:
     sp.add_argument("--depth", type=int, default=3, help="how many levels --explain follows a missing atom down (default: %(default)s)")
     sp.add_argument("--compare", metavar="KB2", help="decide the same state under KB2 too: both actions and rules and the first differing proof node")
     sp.add_argument("--emit-next-state", metavar="FILE", help="write the next step's state (these facts, and this step's fields as prev) as JSON; - for stdout")
-    sp.add_argument("--format", choices=("text", "json"), default="text")
+    sp.add_argument("--format", choices=("text", "json", "html"), default="text", help="html: a self-contained page with the collapsible proof tree and the KB sources")

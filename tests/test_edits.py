@@ -15,11 +15,11 @@ from hypothesis import strategies as st
 
 from kintsugi.checker import check
 from kintsugi.edits import OPERATIONS, KBDiff, apply, diff_schema, kb_sha, parse_diff
-from kintsugi.engine import Engine, load_state
 from kintsugi.errors import DiffError
 from kintsugi.gate import gate, load_kb
 from kintsugi.ledger import Ledger
 from kintsugi.syntax import format_kb
+from kintsugi.testing import check_gate, check_type_preservation, kbdiffs
 from kintsugi.verifier import Bank, Verifier, accepts
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -159,42 +159,36 @@ def test_acceptance_rule_exactly(p0, p1, f0, f1, h0, h1):
 
 # ------------------------------------------------------------------ property tests over the real gate
 
-FRAGMENTS = [
-    "rule P{n} priority {p} when unvisited(R) do go(R).",
-    "rule P{n} priority {p} when target_seen(O, R), at(R) do take(O, R).",
-    "rule P{n} priority {p} when rtype_of(R, _) do go(R).",
-    "rule P{n} priority {p} when nope(R) do go(R).",
-    "rule P{n} priority {p} when not at(R) do open(R).",
-    "rule P{n} priority {p} when at(R) do go(R",
-]
-GUARDS = ["unvisited(R)", "unvisited(R), not closed_seen(R)", "rtype_of(R, _)", "rtype_of(R, fridge)", "bogus(R)", "not at(R)"]
-RULES = ["SearchUnvisited", "SearchPrior", "GoToTarget", "GrabTarget", "OpenHere", "TransportToGoal"]
-
-diffs = st.one_of(
-    st.builds(lambda n, p, f: D(op="add_rule", layer="L4", key=f"L4.rule.P{n}", payload=f.format(n=n, p=p)), st.integers(0, 3), st.integers(0, 120), st.sampled_from(FRAGMENTS)),
-    st.builds(lambda r, p: D(op="modify_priority", layer="L4", key=f"L4.rule.{r}", payload={"priority": p}), st.sampled_from(RULES), st.integers(-5, 120)),
-    st.builds(lambda r, g: D(op="modify_rule_guard", layer="L4", key=f"L4.rule.{r}", payload=g), st.sampled_from(RULES), st.sampled_from(GUARDS)),
-    st.builds(lambda r: D(op="remove_rule", layer="L4", key=f"L4.rule.{r}"), st.sampled_from(RULES)),
-    st.builds(lambda v: D(op="modify_threshold", layer="L1", key="L1.threshold.patience", payload={"value": v}), st.integers(0, 25)),
-    st.builds(lambda t, r, n: D(op="add_object_fact", layer="L2", key="L2.relation.likely_in", payload=f"likely_in({t}, {r}, {n})."), st.sampled_from(["mug", "apple", "spoon"]), st.sampled_from(["shelf", "sink", "table"]), st.integers(0, 3)),
-)
+#: diffs over the kitchen KB's own vocabulary, valid and deliberately invalid (kintsugi.testing)
+diffs = kbdiffs(KB)
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(diffs)
 def test_type_preservation(kb, diff):
     """(1) any diff the applier accepts yields a KB that passes the checker."""
-    try:
-        new, _ = apply(kb, diff)
-    except DiffError:
-        return
-    check(new)
-    Engine(check(new))  # and it compiles and loads into clingo
+    check_type_preservation(kb, diff)
 
 
-def _decisions(path: Path) -> list[str]:
-    engine = Engine(load_kb(path))
-    return [json.dumps(engine.decide(load_state(s), why_not=True).to_dict(), sort_keys=True) for s in STATES]
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(kbdiffs(KB, valid=False))
+def test_invalid_diffs_are_refused_with_a_reason(kb, diff):
+    with pytest.raises(DiffError) as e:
+        apply(kb, diff)
+    assert e.value.reason == "apply_failed" and str(e.value)
+
+
+def test_valid_diffs_mostly_apply(kb):
+    """The valid half of the strategy is not vacuous: most of its diffs pass the applier."""
+    seen = {"applied": 0, "refused": 0}
+
+    @settings(max_examples=60, deadline=None, derandomize=True, database=None)
+    @given(kbdiffs(KB, valid=True))
+    def draw(diff):
+        seen["applied" if check_type_preservation(kb, diff) is not None else "refused"] += 1
+
+    draw()
+    assert seen["applied"] >= 0.6 * (seen["applied"] + seen["refused"]), seen
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -206,24 +200,9 @@ def test_gate_monotonicity_and_rejections_do_not_change_deployment(tmp_path_fact
     folder = tmp_path_factory.mktemp("gate")
     for f in ("kitchen.kb", "kitchen_scaffold.kb", "kitchen_contract.kb"):
         shutil.copy(ROOT / "kb/examples" / f, folder / f)
-    path = folder / "kitchen.kb"
     ledger = Ledger(folder / "ledger.sqlite")
     verifier = Verifier("kitchen", Bank("kitchen", "smoke"), Bank("kitchen", "seed:6-11"), health="steps", smoke=2)
-    before_bytes = path.read_bytes()
-    before_decisions = _decisions(path)
-    result = gate(path, diff, verifier, ledger, name="kitchen")
-    assert ledger.integrity_problems() == []
-    if result.decision == "kept":
-        v = result.verdict
-        assert v.protect_after.solved >= v.protect_before.solved
-        assert v.focus_after.solved > v.focus_before.solved or (
-            v.focus_after.solved == v.focus_before.solved and v.focus_after.health > v.focus_before.health
-        )
-        assert ledger.head("kitchen") == kb_sha(load_kb(path))
-    else:
-        assert path.read_bytes() == before_bytes
-        assert _decisions(path) == before_decisions
-        assert result.message or result.verdict
+    check_gate(folder / "kitchen.kb", diff, verifier, ledger, states=STATES, name="kitchen")
     assert ledger.budget()["attempted"] == 1
 
 
