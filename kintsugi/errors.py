@@ -169,3 +169,22 @@ class EngineError(KintsugiError):
     """clingo rejected a compiled program (a bug in the compiler if the checker passed)."""
 
     exit_code = EXIT_KB_ERROR
+
+
+class BudgetError(EngineError):
+    """A decision or an episode ran past its budget (grounding wall time or memory, episode wall time).
+
+    ``budget`` says which one (``grounding_wall``, ``grounding_memory``, ``episode_wall``);
+    ``entries`` names the KB entries that can make the grounder grow without bound."""
+
+    def __init__(self, message: str, *, budget: str, entries: tuple[str, ...] = ()):
+        self.budget = budget
+        self.entries = tuple(entries)
+        super().__init__(message)
+
+    def __reduce__(self):
+        return (_budget_error, (str(self), self.budget, self.entries))
+
+
+def _budget_error(message: str, budget: str, entries: tuple[str, ...]) -> "BudgetError":
+    return BudgetError(message, budget=budget, entries=entries)

@@ -17,9 +17,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from .budgets import DEFAULT_BUDGETS, Budgets, call_guarded
 from .domain import Domain, EpisodeSpec
 from .engine import Engine, State
-from .errors import KintsugiError
+from .errors import BudgetError, KintsugiError
 
 
 @dataclass
@@ -35,6 +36,9 @@ class EpisodeRecord:
     engine_s: float = 0.0
     env_s: float = 0.0
     error: str | None = None
+    #: why the episode errored: budget (a budget ran out), kb (engine/KB error), simulator
+    #: (an exception inside the environment), crashed (its worker died, even when retried)
+    error_kind: str | None = None
     #: per-step records (rule, action, feedback, trace) kept for failed episodes
     steps_log: list[dict] = field(default_factory=list)
 
@@ -44,7 +48,16 @@ class EpisodeRecord:
         return d
 
 
-def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: bool = True, save_states: str | None = None, save_traces: str = "failed") -> EpisodeRecord:
+def run_episode(
+    engine: Engine,
+    domain: Domain,
+    spec: EpisodeSpec,
+    *,
+    keep_log: bool = True,
+    save_states: str | None = None,
+    save_traces: str = "failed",
+    budgets: Budgets | None = DEFAULT_BUDGETS,
+) -> EpisodeRecord:
     """Roll one episode out. Decisions are taken without proofs (the choice is the same);
     when the episode fails (or always, with ``save_traces="all"``) and ``keep_log`` is set,
     every step is decided again with its proof trace (and why-not on the last state)."""
@@ -60,9 +73,14 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
         env_s += time.perf_counter() - t
         prev: tuple = ()
         for step in range(spec.horizon):
+            if budgets is not None and budgets.episode_s is not None and time.perf_counter() - t0 > budgets.episode_s:
+                raise BudgetError(
+                    f"episode wall budget exceeded: {time.perf_counter() - t0:.1f} s after {step} steps (--episode-budget {budgets.episode_s:g})",
+                    budget="episode_wall",
+                )
             t = time.perf_counter()
             state = State.of(obs.facts, prev)
-            decision = engine.decide(state, validate=step == 0, trace=False)
+            decision = call_guarded(engine, budgets, lambda: engine.decide(state, validate=step == 0, trace=False))
             engine_s += time.perf_counter() - t
             entry: dict[str, Any] = {"step": step, "status": decision.status}
             if save_states:
@@ -89,26 +107,43 @@ def run_episode(engine: Engine, domain: Domain, spec: EpisodeSpec, *, keep_log: 
                 break
             if result.done:
                 break
+    except BudgetError as e:
+        rec.error, rec.error_kind = f"{type(e).__name__}: {e}", "budget"
+        engine = type(engine)(engine.checked)  # the cut-short decision may have left half-built caches
     except KintsugiError as e:
-        rec.error = f"{type(e).__name__}: {e}"
+        rec.error, rec.error_kind = f"{type(e).__name__}: {e}", "kb"
+    except Exception as e:  # a simulator fault fails this episode, never the run
+        rec.error, rec.error_kind = _simulator_error(e), "simulator"
     finally:
         if env is not None:
-            env.close()
+            try:
+                env.close()
+            except Exception as e:
+                if rec.error is None:
+                    rec.error, rec.error_kind = _simulator_error(e, "while closing the environment"), "simulator"
     rec.engine_s = engine_s
     rec.env_s = env_s
     if keep_log and (not rec.success or save_traces == "all"):
-        rec.steps_log = _explain_steps(engine, steps)
+        rec.steps_log = _explain_steps(engine, steps, budgets)
     rec.wall_s = time.perf_counter() - t0
     return rec
 
 
-def _explain_steps(engine: Engine, steps: list[tuple[State, dict]]) -> list[dict]:
+def _simulator_error(e: BaseException, where: str = "") -> str:
+    import traceback
+
+    frames = traceback.extract_tb(e.__traceback__)
+    at = f" (at {Path(frames[-1].filename).name}:{frames[-1].lineno}{', ' + where if where else ''})" if frames else (f" ({where})" if where else "")
+    return f"{type(e).__name__}: {e}{at}"
+
+
+def _explain_steps(engine: Engine, steps: list[tuple[State, dict]], budgets: Budgets | None = DEFAULT_BUDGETS) -> list[dict]:
     """Proof traces for every step, and why-not information for the last one."""
     out = []
     for i, (state, entry) in enumerate(steps):
         entry = dict(entry)
         try:
-            d = engine.decide(state, why_not=i == len(steps) - 1)
+            d = call_guarded(engine, budgets, lambda: engine.decide(state, why_not=i == len(steps) - 1))
             entry["trace"] = d.trace.to_dict() if d.trace else None
             if d.why_not:
                 entry["why_not"] = [w.to_dict() for w in d.why_not]
@@ -159,21 +194,25 @@ def run_bank(
     label: str = "kb",
     save_states: str | None = None,
     save_traces: str = "failed",
+    backend=None,
+    on_record: Callable | None = None,
+    stats=None,
 ) -> list[EpisodeRecord]:
-    """Run every episode; results come back in bank order whatever the worker count."""
+    """Run every episode on ``backend`` (a :class:`kintsugi.backends.BackendConfig`; default:
+    the local process pool with ``workers``); results come back in bank order whatever the
+    backend and worker count. ``on_record`` sees each record as it finishes; ``stats``
+    (a :class:`kintsugi.backends.RunStats`) is filled with the backend's timings."""
+    from .backends import BackendConfig, run_specs
+
+    cfg = backend if backend is not None else BackendConfig(workers=max(1, workers))
     bar = _progress(len(specs), label, progress)
-    out: list[EpisodeRecord] = []
-    if workers <= 1:
-        _init_worker(domain_name, kb_path, save_states, save_traces)
-        for spec in specs:
-            out.append(_work(spec))
-            bar(out[-1].success)
-    else:
-        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-        with ctx.Pool(workers, initializer=_init_worker, initargs=(domain_name, kb_path, save_states, save_traces), maxtasksperchild=200) as pool:
-            for rec in pool.imap(_work, specs, chunksize=1):
-                out.append(rec)
-                bar(rec.success)
+
+    def finished(rec: EpisodeRecord) -> None:
+        bar(rec.success)
+        if on_record is not None:
+            on_record(rec)
+
+    out = run_specs(cfg, domain_name, specs, kb_path, episode_kw={"save_states": save_states, "save_traces": save_traces}, on_record=finished, stats=stats)
     bar(None)
     return out
 
@@ -245,6 +284,7 @@ def summarize(records: list, *, wall_s: float | None = None) -> dict:
     out = {
         "solved": len(solved),
         "total": total,
+        "errored": sum(1 for r in records if get(r, "error")),
         "success_rate": round(len(solved) / total, 4) if total else 0.0,
         "mean_steps": round(sum(get(r, "steps", 0) for r in solved) / len(solved), 2) if solved else None,
         "per_family": per_family,
