@@ -108,7 +108,7 @@ class Drill:
         sig = self.c.signatures.get(a.pred)
         if sig is None:
             known = sorted(self.c.signatures)
-            from .errors import did_you_mean
+            from .states import did_you_mean
 
             raise StateError(f"--explain {a.dsl()}: {a.pred} is not a predicate of this KB{did_you_mean(a.pred, known)}")
         if len(sig.types) != a.arity:

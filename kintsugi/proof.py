@@ -610,9 +610,22 @@ def _ground_cmp(l: ir.Cmp, sub: Sub, model: Model) -> str:
             return t.dsl()
         if isinstance(t, (ir.Var, ir.Int, ir.Const, ir.Str)):
             return str(v)
-        return f"({t.dsl()}={v})"
+        return f"({_substituted(t, sub)} = {v})"  # (21 - 2 = 19): every variable replaced
 
     return f"{show(l.left)} {l.op} {show(l.right)}"
+
+
+def _substituted(t: ir.Term, sub: Sub) -> str:
+    if isinstance(t, ir.BinOp):
+        return f"{_substituted_side(t.left, sub)} {t.op} {_substituted_side(t.right, sub)}"
+    if isinstance(t, ir.Neg):
+        return f"-{_substituted_side(t.term, sub)}"
+    v = evaluate(t, sub)
+    return str(v) if v is not None else t.dsl()
+
+
+def _substituted_side(t: ir.Term, sub: Sub) -> str:
+    return f"({_substituted(t, sub)})" if isinstance(t, (ir.BinOp, ir.Neg)) else _substituted(t, sub)
 
 
 @dataclass(frozen=True)

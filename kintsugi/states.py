@@ -107,7 +107,7 @@ def parse_asp_state(text: str, name: str = "<state>"):
     except RuntimeError:
         raise StateError(_asp_error(name, messages, text)) from None
     for stm in statements:
-        if stm.ast_type == clingo.ast.ASTType.Program:
+        if stm.ast_type == clingo.ast.ASTType.Program or stm.ast_type.name == "Comment":
             continue
         loc = f"{name}:{stm.location.begin.line}:{stm.location.begin.column}"
         if stm.ast_type != clingo.ast.ASTType.Rule or len(stm.body) > 0:

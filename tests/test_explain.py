@@ -81,3 +81,80 @@ def test_kitchen_task_gate_and_binding_context():
     assert ("task step", "step deliver of task heat_task", "step deliver is not current (current: process)") in texts
     # the same failing literal (at(D) in the guard and in put's precondition) is reported once
     assert sum(1 for f in w.failures if f.literal == "at(D)") == 1
+
+
+# ------------------------------------------------------------------ drill-down and compare
+
+from kintsugi.drilldown import compare, explain_atom, first_difference  # noqa: E402
+from kintsugi.engine import load_state  # noqa: E402
+from kintsugi.errors import StateError  # noqa: E402
+
+KITCHEN = ROOT / "kb" / "examples" / "kitchen.kb"
+START = ROOT / "kb" / "examples" / "states" / "start.json"
+
+
+def test_explain_a_missing_atom_drills_down():
+    e = Engine.from_file(KITCHEN)
+    w = explain_atom(e, load_state(START), "ready(O)")
+    assert not w.holds and w.key == "L1.pred.ready"
+    assert [c.text.split(":")[0] for c in w.children] == ["clause 1 (line 136)", "clause 2 (line 137)"]
+    first = w.children[0].children[0]
+    assert first.text == "holding_target(O): no matching atom" and first.key == "L1.pred.holding_target"
+    deeper = first.children[0]  # why holding_target has no atom, one level down
+    assert deeper.text.startswith("holding_target(O) does not hold") and deeper.children
+    # depth 1 stops at the blocking literals
+    shallow = explain_atom(e, load_state(START), "ready(O)", depth=1)
+    assert all(not lit.children for c in shallow.children for lit in c.children)
+
+
+def test_explain_an_atom_that_holds_gives_its_proof(thermo):
+    w = explain_atom(thermo, State.of([("temp", 25), ("setpoint", 21), ("heater_is_on",)]), "heater_on")
+    assert w.holds and w.children[0].proof is not None
+    assert w.children[0].proof.children[0].text == "heater_is_on"
+    w = explain_atom(thermo, State.of([("temp", 17), ("setpoint", 21)]), "too_cold")
+    assert w.holds
+
+
+def test_explain_binds_the_head_and_reports_values(thermo):
+    w = explain_atom(thermo, State.of([("temp", 25), ("setpoint", 21)]), "too_cold")
+    lit = w.children[0].children[0]
+    assert lit.text == "T < G - margin: temp(25), setpoint(21): 25 < (21 - 2 = 19) fails"
+    e = Engine.from_file(KITCHEN)
+    w = explain_atom(e, load_state(START), "goal(place, T, D)", depth=2)
+    assert "no atom matches task_line(place, T, D)" in w.render()
+
+
+def test_explain_rejects_unknown_predicates_with_a_suggestion(thermo):
+    with pytest.raises(StateError, match=r"too_colt is not a predicate of this KB \(did you mean: too_cold\?\)"):
+        explain_atom(thermo, State.of([("temp", 1)]), "too_colt")
+    with pytest.raises(StateError, match="takes 1 argument"):
+        explain_atom(thermo, State.of([("temp", 1)]), "temp(1, 2)")
+
+
+def test_compare_two_kbs(thermo):
+    eager = Engine.from_file(ROOT / "tests" / "data" / "thermostat_eager.kb")
+    c = compare(thermo, eager, State.of([("temp", 17), ("setpoint", 21)]))
+    assert c.same_action and c.a.rule == "StartHeating" and c.b.rule == "Preheat"
+    path, x, y = c.first_difference
+    assert path == () and x.key == "L4.rule.StartHeating" and y.key == "L4.rule.Preheat"
+    d = c.to_dict()
+    assert d["same_action"] and not d["same_rule"]
+    same = compare(thermo, thermo, State.of([("temp", 17), ("setpoint", 21)]))
+    assert same.first_difference is None and "proofs: identical" in same.render("a", "b")
+
+
+def test_first_difference_is_the_first_in_preorder():
+    from kintsugi.proof import ProofNode as N
+
+    a = N("r", "k", "action", (N("p", "k1", "derived", (N("f(1)", "s", "fact"),)), N("q", "k2", "derived")))
+    b = N("r", "k", "action", (N("p", "k1", "derived", (N("f(2)", "s", "fact"),)), N("z", "k2", "derived")))
+    path, x, y = first_difference(a, b)
+    assert path == ("r", "p") and x.text == "f(1)" and y.text == "f(2)"
+
+
+def test_solve_cli_explain_and_compare(capsys):
+    state = ROOT / "kb" / "examples" / "states" / "start.json"
+    assert main(["solve", str(KITCHEN), "--state", str(state), "--explain", "ready(O)", "--format", "json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data[0]["holds"] is False and data[0]["children"]
+    assert main(["solve", str(THERMO), "--state", str(state), "--compare", str(KITCHEN)]) == 3  # the state is the kitchen's
