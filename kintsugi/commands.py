@@ -8,7 +8,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .errors import DomainError, KBError
+from .errors import DomainError, KBError, UsageError
 
 
 def _specs(args):
@@ -49,13 +49,50 @@ def _print_summary(title: str, s: dict) -> None:
 
 
 def cmd_run(args) -> int:
+    from .backends import BackendConfig, RunStats
+    from .runlog import RESUMED, RunLog, load_done, read_manifest
     from .runner import kb_digest, run_bank, run_baseline, summarize, write_records
 
+    manifest = None
+    if args.resume:
+        manifest = read_manifest(args.resume)
+        for k in RESUMED:
+            if k in manifest:
+                setattr(args, k, manifest[k])
+    elif not args.domain or not args.bank:
+        raise UsageError("run needs --domain and --bank, or --resume RUN_DIR")
     domain, specs, kb = _specs(args)
+    kb_sha = kb_digest(kb)
+    done: dict = {}
+    if manifest is not None:
+        out_dir = Path(args.resume)
+        if kb_sha != manifest["kb_sha"]:
+            raise DomainError(f"{kb} changed since the run in {out_dir} started (KB digest {manifest['kb_sha']} -> {kb_sha}); start a new run")
+        ids = {s.episode_id for s in specs}
+        done = {k: r for k, r in load_done(out_dir).items() if k in ids}
+        print(f"resuming {out_dir}: {len(done)}/{len(specs)} episodes already recorded", file=sys.stderr)
+    else:
+        out_dir = Path(args.out or Path("runs") / f"{args.domain}-{_slug(args.bank)}-{time.strftime('%Y%m%d-%H%M%S')}")
+        manifest = {k: getattr(args, k, None) for k in RESUMED}
+        manifest.update(kb=str(kb), kb_sha=kb_sha)
+    log = RunLog(out_dir, manifest, fresh=not args.resume, done=[r for s in specs if (r := done.get(s.episode_id)) is not None])
+    cfg = BackendConfig.from_args(args)
+    stats = RunStats(cfg.name, cfg.workers)
     t0 = time.perf_counter()
-    records = run_bank(args.domain, specs, kb, workers=args.workers, progress=not args.no_progress, label=f"{args.domain}:{args.bank}", save_states=args.save_states, save_traces=args.save_traces)
+    try:
+        todo = [s for s in specs if s.episode_id not in done]
+        new = run_bank(
+            args.domain, todo, kb, progress=not args.no_progress, label=f"{args.domain}:{args.bank}", save_states=args.save_states,
+            save_traces=args.save_traces, backend=cfg, on_record=log.append, stats=stats,
+        )
+    finally:
+        log.close(finished=False)
+    by_id = {**done, **{r.episode_id: r for r in new}}
+    records = [by_id[s.episode_id] for s in specs]
     summary = summarize(records, wall_s=time.perf_counter() - t0)
-    summary.update(domain=args.domain, bank=args.bank, kb=str(kb), kb_sha=kb_digest(kb), zero_llm_calls=True, llm_calls=0, workers=args.workers)
+    summary.update(domain=args.domain, bank=args.bank, kb=str(kb), kb_sha=kb_sha, zero_llm_calls=True, llm_calls=0, workers=args.workers, backend=stats.as_dict())
+    if done:
+        summary["resumed_episodes"] = len(done)
     _print_summary(f"KB policy {kb}", summary)
     baselines = {}
     names = list(domain.baselines()) if args.baseline == "all" else ([] if args.baseline in (None, "none") else [args.baseline])
@@ -71,8 +108,8 @@ def cmd_run(args) -> int:
             print(f"  wall-time ratio KB/baseline: {summary['wall_s'] / bsum['wall_s']:.2f}x", file=sys.stderr)
     if baselines:
         summary["baselines"] = baselines
-    out_dir = args.out or Path("runs") / f"{args.domain}-{_slug(args.bank)}-{time.strftime('%Y%m%d-%H%M%S')}"
     write_records(out_dir, records, summary)
+    log.close(finished=True)
     print(f"records: {out_dir}/episodes.jsonl, failed traces: {out_dir}/failed_traces.jsonl", file=sys.stderr)
     if args.json == "-":
         print(json.dumps(summary, indent=2, sort_keys=True))
@@ -83,6 +120,7 @@ def cmd_run(args) -> int:
 
 def cmd_ablate(args) -> int:
     from .ablation import ablate
+    from .backends import BackendConfig
     from .checker import check
     from .runner import run_bank, summarize
     from .syntax import format_kb, kb_from_modules, load_modules
@@ -109,7 +147,7 @@ def cmd_ablate(args) -> int:
             path = Path(tmp) / "variant.kb"
             path.write_text(format_kb(variant), encoding="utf-8")
             t0 = time.perf_counter()
-            recs = run_bank(args.domain, specs, str(path), workers=args.workers, progress=not args.no_progress, label=label)
+            recs = run_bank(args.domain, specs, str(path), progress=not args.no_progress, label=label, backend=BackendConfig.from_args(args))
             s = summarize(recs, wall_s=time.perf_counter() - t0)
             rows.append({"variant": label, **{k: s[k] for k in ("solved", "total", "success_rate", "mean_steps")}})
     print(f"{'variant':<36} {'solved':>8} {'rate':>7} {'mean steps':>10}")
@@ -125,11 +163,12 @@ def cmd_ablate(args) -> int:
     return 0
 
 
-def _common(sp) -> None:
+def _common(sp, required: bool = True) -> None:
+    from .backends import add_backend_args
     from .runner import default_workers
 
-    sp.add_argument("--domain", required=True, help="domain name (see `kintsugi domains`)")
-    sp.add_argument("--bank", required=True, help="bank of episodes, e.g. agenteval, valid_seen, seed:0-99")
+    sp.add_argument("--domain", required=required, help="domain name (see `kintsugi domains`)")
+    sp.add_argument("--bank", required=required, help="bank of episodes, e.g. agenteval, valid_seen, seed:0-99")
     sp.add_argument("--kb", help="KB file (default: the domain's own KB)")
     sp.add_argument("--workers", type=int, default=default_workers(), help="worker processes (default: %(default)s)")
     sp.add_argument("--limit", type=int, help="run only the first N episodes of the bank")
@@ -137,6 +176,7 @@ def _common(sp) -> None:
     sp.add_argument("--episodes", type=int, help="episodes per task for domains that have tasks")
     sp.add_argument("--json", help="write the JSON summary to a file, or - for stdout")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_backend_args(sp)
 
 
 def cmd_domains(args) -> int:
@@ -211,7 +251,8 @@ def cmd_episodes(args) -> int:
 
 def register(add) -> None:
     sp = add("run", "roll the KB policy out over a bank of episodes (no LLM calls)", cmd_run)
-    _common(sp)
+    _common(sp, required=False)
+    sp.add_argument("--resume", metavar="RUN_DIR", help="finish an interrupted run: run only the episodes its episodes.jsonl lacks (same KB, bank and options)")
     sp.add_argument("--out", help="folder for per-episode records and failed traces (default: runs/...)")
     sp.add_argument("--save-states", metavar="DIR", help="write every step's state as JSON, with the decision taken (for `kintsugi solve`)")
     sp.add_argument("--save-traces", choices=("failed", "all"), default="failed", help="proof traces of every step of the failed episodes (default) or of all episodes (traces.jsonl); read them with `kintsugi trace`")

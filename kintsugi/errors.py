@@ -171,6 +171,12 @@ class EngineError(KintsugiError):
     exit_code = EXIT_KB_ERROR
 
 
+class UsageError(KintsugiError):
+    """A command line that asks for something inconsistent (argparse catches the rest)."""
+
+    exit_code = EXIT_USAGE
+
+
 class BudgetError(EngineError):
     """A decision or an episode ran past its budget (grounding wall time or memory, episode wall time).
 
