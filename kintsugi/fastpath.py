@@ -35,11 +35,13 @@ import clingo
 
 from . import ir
 from .compiler import CClause
+from .fastcode import NoCode, compile_clause
 from .proof import Model
 
 IDENT_RE = re.compile(r"[a-z_][A-Za-z0-9_']*\Z")
 INT_MIN, INT_MAX = -(2**31), 2**31 - 1
 SPECIAL = ("k_best", "k_win")
+COMPILE = True  # clause bodies as generated Python functions (kintsugi.fastcode)
 MEMO_SIZE = 20_000  # memoised components (all cleared when full: bounded memory)
 CAND = "k_fires#"  # dependency-graph node of one candidate's k_fires atoms
 
@@ -318,6 +320,8 @@ class Plan:
 
     def __init__(self, body: Iterable[ir.Literal], bound: set[str], outside: set[str] = frozenset()):  # type: ignore[assignment]
         self.steps: list[tuple] = []
+        #: the body literals in the order chosen (kintsugi.fastcode writes them in this order)
+        self.order: list[ir.Literal] = []
         self.reads: set[tuple] = set()
         self.negreads: set[tuple] = set()
         pending = list(body)
@@ -334,6 +338,7 @@ class Plan:
                     raise Unsupported("a clause the fast path cannot order")
                 pick = max(positives, key=lambda l: sum(_ground_term(a, bound) for a in l.atom.args))
             pending.remove(pick)
+            self.order.append(pick)
             self._add(pick, bound, outside)
 
     def _ready(self, l: ir.Literal, bound: set[str], positives_done: bool, outside: set[str]) -> bool:
@@ -565,13 +570,36 @@ class Rel:
 EMPTY = Rel()
 
 
+def _func(t: tuple) -> tuple | None:
+    return None if None in t else t
+
+
+def _neg(v: Any) -> Any:
+    if type(v) is int:
+        return _int(-v)
+    raise Unsupported("classical negation of a term")
+
+
+HELPERS = {"_arith": _arith, "_cmp": _cmp, "_const": _const, "_func": _func, "_neg": _neg}
+
+
 class _Clause:
-    __slots__ = ("head", "plan", "key")
+    __slots__ = ("head", "plan", "key", "fn")
 
     def __init__(self, c: CClause) -> None:
         self.key = (c.head.pred, c.head.arity)
         self.plan = Plan(c.body, set(), _clause_vars(c))
         self.head = tuple(term_fn(a) for a in c.head.args)
+        try:
+            self.fn = compile_clause(c.head, self.plan.order, HELPERS) if COMPILE else None
+        except NoCode:
+            self.fn = None
+
+    def heads(self, ev: "Evaluation") -> list[tuple]:
+        """The clause's head tuples in this evaluation (undefined instances dropped)."""
+        if self.fn is not None:
+            return self.fn(ev)
+        return [v for v in [tuple([f(env) for f in self.head]) for env in self.plan.run(ev, {})] if None not in v]
 
 
 def _clause_vars(c: CClause) -> set[str]:
@@ -813,7 +841,7 @@ class Evaluation:
                 grew = False
                 for c in clauses:
                     rel = store[c.key]
-                    new = [v for v in [tuple([f(env) for f in c.head]) for env in c.plan.run(self, {})] if None not in v]
+                    new = c.heads(self)
                     before = len(rel.tuples)
                     rel.tuples.update(new)
                     if len(rel.tuples) != before:
@@ -834,10 +862,7 @@ class Evaluation:
             if got is None:
                 got = set()
                 for c in self.fp.cand_clauses.get(index, []):
-                    for env in c.plan.run(self, {}):
-                        vals = tuple(f(env) for f in c.head)
-                        if None not in vals:
-                            got.add(vals)
+                    got.update(c.heads(self))
                 self._remember(mkey, got)
             self.cands[index] = got
         return got

@@ -1,0 +1,188 @@
+"""Clause bodies of the fast path compiled to Python functions.
+
+``compile_clause(clause) -> fn(ev) -> [head tuple, ...]`` writes one function per
+compiled clause: the body's positive atoms become nested loops over the relations
+(``ev.rel(key)``, indexed on the arguments bound at that point), variables are Python
+locals, every other literal is a test that skips to the next binding. The literal order
+is the one :class:`kintsugi.fastpath.Plan` chose, and the values and the arithmetic are
+the same (``_arith``, ``_cmp``), so the function yields exactly the plan's head tuples.
+Clauses with literals it does not write (aggregates, negation with ``_``, patterns
+solved through arithmetic) raise :class:`NoCode` and keep the interpreted plan.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from . import ir
+
+
+class NoCode(Exception):
+    pass
+
+
+def _var(name: str) -> str:
+    return "v_" + name
+
+
+class _Writer:
+    def __init__(self, helpers: dict[str, Any]) -> None:
+        self.lines: list[str] = []
+        self.depth = 1
+        self.consts: list[Any] = []
+        self.h = helpers
+        self.n = 0
+
+    def emit(self, text: str) -> None:
+        self.lines.append("    " * self.depth + text)
+
+    def tmp(self) -> str:
+        self.n += 1
+        return f"t{self.n}"
+
+    def const(self, v: Any) -> str:
+        self.consts.append(v)
+        return f"K[{len(self.consts) - 1}]"
+
+    # expressions over bound variables; (code, may_be_none)
+    def expr(self, t: ir.Term, bound: set[str]) -> tuple[str, bool]:
+        if isinstance(t, ir.Var):
+            if t.anonymous or t.name not in bound:
+                raise NoCode("unbound variable in an expression")
+            return _var(t.name), False
+        if isinstance(t, (ir.Int, ir.Const, ir.Str)):
+            return self.const(self.h["_const"](t)), False
+        if isinstance(t, ir.Func):
+            parts = [self.expr(a, bound) for a in t.args]
+            code = "(" + ", ".join([repr(t.name)] + [p[0] for p in parts]) + ",)"
+            if any(p[1] for p in parts):
+                return f"_func({code})", True
+            return code, False
+        if isinstance(t, ir.BinOp):
+            (a, _), (b, _) = self.expr(t.left, bound), self.expr(t.right, bound)
+            return f"_arith({t.op!r}, {a}, {b})", True
+        if isinstance(t, ir.Neg):
+            a, _ = self.expr(t.term, bound)
+            return f"_neg({a})", True
+        raise NoCode(f"term {t.dsl()}")
+
+    # patterns against a value held in `src`; binds new variables into `bound`
+    def pattern(self, t: ir.Term, src: str, bound: set[str]) -> None:
+        if isinstance(t, ir.Var):
+            if t.anonymous:
+                return
+            if t.name in bound:
+                self.emit(f"if {src} != {_var(t.name)}: continue")
+            else:
+                self.emit(f"{_var(t.name)} = {src}")
+                bound.add(t.name)
+            return
+        if isinstance(t, (ir.Int, ir.Const, ir.Str)):
+            self.emit(f"if {src} != {self.const(self.h['_const'](t))}: continue")
+            return
+        if isinstance(t, ir.Func):
+            self.emit(f"if type({src}) is not tuple or len({src}) != {len(t.args) + 1} or {src}[0] != {t.name!r}: continue")
+            for i, a in enumerate(t.args):
+                self.pattern(a, f"{src}[{i + 1}]", bound)
+            return
+        if {v.name for v in ir.term_vars(t)} <= bound and not ir.has_anonymous(t):
+            code, _ = self.expr(t, bound)
+            self.emit(f"if {src} != {code}: continue")
+            return
+        raise NoCode("a pattern solved through arithmetic")
+
+
+def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[str, Any]):
+    """A function ``fn(ev) -> list of head tuples`` for a clause whose body is already in
+    evaluation order (:class:`kintsugi.fastpath.Plan`'s order)."""
+    w = _Writer(helpers)
+    bound: set[str] = set()
+    w.emit("for _once in ONCE:")
+    w.depth += 1
+    for l in body_order:
+        if isinstance(l, ir.TrueLit):
+            continue
+        if isinstance(l, ir.AtomLit):
+            key = ("prev:" + l.atom.pred if l.prev else l.atom.pred, l.atom.arity)
+            args = l.atom.args
+            if l.negated:
+                if any(ir.has_anonymous(a) or not {v.name for v in ir.term_vars(a)} <= bound for a in args):
+                    raise NoCode("negation with unbound arguments")
+                parts = [w.expr(a, bound) for a in args]
+                tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
+                if any(p[1] for p in parts):
+                    t = w.tmp()
+                    w.emit(f"{t} = {tup}")
+                    w.emit(f"if None in {t} or {t} in ev.rel({key!r}).tuples: continue")
+                else:
+                    w.emit(f"if {tup} in ev.rel({key!r}).tuples: continue")
+                continue
+            row = w.tmp()
+            if key == ("k_fires", 3) and isinstance(args[0], ir.Int) and not l.prev:
+                w.emit(f"for {row} in ev.fires({args[0].value}):")
+                w.depth += 1
+                w.pattern(args[1], f"{row}[1]", bound)
+                w.pattern(args[2], f"{row}[2]", bound)
+                continue
+            ground = [i for i, a in enumerate(args) if not ir.has_anonymous(a) and {v.name for v in ir.term_vars(a)} <= bound]
+            if ground:
+                parts = [w.expr(args[i], bound) for i in ground]
+                vals = "(" + "".join(p[0] + ", " for p in parts) + ")"
+                if any(p[1] for p in parts):
+                    t = w.tmp()
+                    w.emit(f"{t} = {vals}")
+                    w.emit(f"if None in {t}: continue")
+                    vals = t
+                w.emit(f"for {row} in ev.rel({key!r}).lookup({tuple(ground)!r}, {vals}):")
+            else:
+                w.emit(f"for {row} in ev.rel({key!r}).tuples:")
+            w.depth += 1
+            for i, a in enumerate(args):
+                if i not in ground:
+                    w.pattern(a, f"{row}[{i}]", bound)
+            continue
+        if isinstance(l, ir.Cmp):
+            if isinstance(l.left, ir.Aggregate) or isinstance(l.right, ir.Aggregate):
+                raise NoCode("aggregate")
+            lv = {v.name for v in ir.term_vars(l.left)}
+            rv = {v.name for v in ir.term_vars(l.right)}
+            if l.op == "=" and not lv | rv <= bound:
+                for a, b in ((l.left, l.right), (l.right, l.left)):
+                    if isinstance(a, ir.Var) and a.name not in bound and {v.name for v in ir.term_vars(b)} <= bound:
+                        code, maybe = w.expr(b, bound)
+                        w.emit(f"{_var(a.name)} = {code}")
+                        if maybe:
+                            w.emit(f"if {_var(a.name)} is None: continue")
+                        bound.add(a.name)
+                        break
+                else:
+                    raise NoCode("assignment")
+                continue
+            (a, ma), (b, mb) = w.expr(l.left, bound), w.expr(l.right, bound)
+            ta, tb = w.tmp(), w.tmp()
+            w.emit(f"{ta} = {a}")
+            w.emit(f"{tb} = {b}")
+            none = " or ".join([f"{ta} is None"] * ma + [f"{tb} is None"] * mb)
+            if l.op in ("=", "!="):
+                test = f"{ta} {'==' if l.op == '=' else '!='} {tb}"
+            else:
+                test = f"(({ta} {l.op} {tb}) if type({ta}) is int and type({tb}) is int else _cmp({l.op!r}, {ta}, {tb}))"
+            w.emit(f"if {none + ' or ' if none else ''}not {test}: continue")
+            continue
+        raise NoCode(f"literal {l!r}")
+    parts = [w.expr(a, bound) for a in head.args]
+    tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
+    if any(p[1] for p in parts):
+        t = w.tmp()
+        w.emit(f"{t} = {tup}")
+        w.emit(f"if None not in {t}: out.append({t})")
+    else:
+        w.emit(f"out.append({tup})")
+    src = "def clause(ev):\n    out = []\n" + "\n".join(w.lines) + "\n    return out\n"
+    scope = dict(helpers)
+    scope["K"] = w.consts
+    scope["ONCE"] = (0,)
+    exec(compile(src, f"<clause {head.pred}>", "exec"), scope)  # noqa: S102 - generated from the checked KB
+    fn = scope["clause"]
+    fn.source = src
+    return fn
