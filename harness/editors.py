@@ -126,11 +126,20 @@ class LiteLLMEditor(Editor):
         self.temperature = temperature
         if mock_turns is not None:
             self.name = "mock"
+        else:  # fail now, not after retries: unknown model or missing API key
+            from .credentials import CredentialError, check
+
+            try:
+                self.provider = check(model)
+            except CredentialError as e:
+                raise EditorError(str(e)) from None
         #: the messages of every round, for the run directory and for tests
         self.transcripts: list[list[dict]] = []
 
     def _complete(self, messages: list[dict]) -> Any:
         import litellm
+
+        from .credentials import permanent
 
         kwargs: dict[str, Any] = dict(model=self.model, messages=messages, tools=TOOLS, timeout=self.timeout, temperature=self.temperature)
         if self.mock_turns is not None:
@@ -152,7 +161,7 @@ class LiteLLMEditor(Editor):
                 resp = litellm.completion(**kwargs)
             except Exception as e:  # litellm raises provider-specific subclasses
                 last = e
-                if attempt == self.retries:
+                if attempt == self.retries or permanent(e):  # a retry cannot fix a bad key or model
                     break
                 time.sleep(delay)
                 delay *= 2
@@ -173,7 +182,8 @@ class LiteLLMEditor(Editor):
                 }
             )
             return resp
-        raise EditorError(f"the model {self.model} failed after {self.retries + 1} attempts: {type(last).__name__}: {last}")
+        tries = "at once" if last is not None and permanent(last) else f"after {self.retries + 1} attempts"
+        raise EditorError(f"the model {self.model} failed {tries}: {type(last).__name__}: {last}")
 
     def propose(self, rnd: Round) -> str | dict | None:
         messages: list[dict] = [

@@ -156,6 +156,7 @@ def test_litellm_client_retries_with_backoff(monkeypatch):
         return real(**kw, mock_response="done")
 
     monkeypatch.setattr(litellm, "completion", flaky)
+    monkeypatch.setenv("OPENAI_API_KEY", "sk-test-not-sent")  # the editor checks for a key before any call
     editor = LiteLLMEditor("gpt-4o-mini", timeout=5, retries=3, backoff=0.01)
     resp = editor._complete([{"role": "user", "content": "hi"}])
     assert resp.choices[0].message.content == "done"
@@ -171,6 +172,7 @@ def test_litellm_client_gives_up_with_a_clear_error(monkeypatch):
         raise litellm.exceptions.APIConnectionError(message="network down", llm_provider="openai", model=kw["model"])
 
     monkeypatch.setattr(litellm, "completion", down)
+    monkeypatch.setenv("OPENAI_API_KEY", "sk-test-not-sent")
     editor = LiteLLMEditor("gpt-4o-mini", retries=1, backoff=0.01)
     with pytest.raises(EditorError) as e:
         editor._complete([{"role": "user", "content": "hi"}])
