@@ -70,6 +70,7 @@ def evolve(
     split: str | None = None,
     episodes: int | None = None,
     allow_heldout: bool = False,
+    backend=None,
     out=sys.stderr,
 ) -> EvolveResult:
     # refuse held-out tuning before anything is written
@@ -89,7 +90,7 @@ def evolve(
     options = BankOptions(split=split, episodes=episodes)
     verifier = Verifier(
         domain, Bank(domain, focus, limit, options), Bank(domain, protect, limit, options),
-        health=health, smoke=smoke, workers=workers, allow_heldout=allow_heldout,
+        health=health, smoke=smoke, workers=workers, allow_heldout=allow_heldout, backend=backend,
     )
     result = EvolveResult(run_dir)
 

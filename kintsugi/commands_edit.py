@@ -50,8 +50,14 @@ def _verifier(args):
     opts = _bank_options(args)
     return Verifier(
         args.domain, Bank(args.domain, args.focus, args.limit, opts), Bank(args.domain, args.protect, args.limit, opts),
-        health=args.health, smoke=args.smoke, workers=args.workers, allow_heldout=args.allow_heldout,
+        health=args.health, smoke=args.smoke, workers=args.workers, allow_heldout=args.allow_heldout, backend=_backend(args),
     )
+
+
+def _backend(args):
+    from .backends import BackendConfig
+
+    return BackendConfig.from_args(args)
 
 
 def cmd_verify(args) -> int:
@@ -139,7 +145,7 @@ def cmd_evolve(args) -> int:
     result = evolve(
         args.domain, args.kb, make_editor(args.editor), focus=args.focus, protect=args.protect, run_dir=run_dir,
         rounds=args.rounds, health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit,
-        split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout,
+        split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=_backend(args),
     )
     print(json.dumps({"run_dir": str(result.run_dir), "final_focus": list(result.final_focus), "budget": result.budget}, indent=2))
     return 0
@@ -160,8 +166,10 @@ def register(add) -> None:
     sp.add_argument("-o", "--output", help="write the new KB here (atomically) instead of stdout")
 
     def verifier_args(sp):
+        from .backends import add_backend_args
         from .runner import default_workers
 
+        add_backend_args(sp)
         sp.add_argument("--domain", required=True)
         sp.add_argument("--focus", required=True, help="bank the candidate must improve")
         sp.add_argument("--protect", required=True, help="bank that must not regress")

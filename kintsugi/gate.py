@@ -23,6 +23,7 @@ from .verifier import Verdict, Verifier
 class GateResult:
     proposal_id: int
     decision: str  # kept | verifier_rejected | apply_failed
+    #: the verifier's rejection class: apply_failed | execution_failed | budget_exceeded | focused_failed | regression_failed
     reason: str
     message: str
     verdict: Verdict | None = None

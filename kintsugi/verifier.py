@@ -6,7 +6,9 @@
 with the health branch disabled when no health metric is declared. Gates run in this
 order and the first that fails classifies the rejection: ``apply_failed`` (does not
 type-check), ``execution_failed`` (smoke episodes: the KB loads, rules fire, actions
-bind), ``focused_failed``, ``regression_failed``.
+bind), ``budget_exceeded`` (a smoke or evaluation rollout of the candidate ran out of its
+grounding or episode budget where the current KB did not), ``focused_failed``,
+``regression_failed``.
 
 Metrics come from per-episode records whose success is the environment's own signal.
 """
@@ -129,7 +131,7 @@ def accepts(protect_old: int, protect_new: int, focus_old: int, focus_new: int, 
 @dataclass
 class Verdict:
     accepted: bool
-    reason: str  # "" when accepted, else apply_failed | execution_failed | focused_failed | regression_failed
+    reason: str  # "" when accepted, else apply_failed | execution_failed | budget_exceeded | focused_failed | regression_failed
     message: str = ""
     focus_before: Metrics | None = None
     focus_after: Metrics | None = None
@@ -165,7 +167,7 @@ class Verdict:
 class Verifier:
     """Runs the gates for one domain; caches the metrics of KB versions it has seen."""
 
-    def __init__(self, domain: str, focus: Bank, protect: Bank, *, health: str | None = None, smoke: int = 3, workers: int = 1, allow_heldout: bool = False):
+    def __init__(self, domain: str, focus: Bank, protect: Bank, *, health: str | None = None, smoke: int = 3, workers: int = 1, allow_heldout: bool = False, backend=None):
         if health is not None and health not in HEALTH_METRICS:
             raise KintsugiError(f"unknown health metric {health!r} (known: {', '.join(HEALTH_METRICS)})")
         guard_heldout(focus, protect, allow_heldout)
@@ -176,22 +178,31 @@ class Verifier:
         self.health = health
         self.smoke = smoke
         self.workers = workers
+        #: a kintsugi.backends.BackendConfig (backend, workers, budgets); default: local pool with ``workers``
+        self.backend = backend
         self._cache: dict[tuple[str, str], tuple[Metrics, int]] = {}
         #: per-episode records of every (KB text, bank) evaluated, for failure summaries
         self.records: dict[tuple[str, str], list[EpisodeRecord]] = {}
 
+    def _backend(self):
+        from .backends import BackendConfig
+
+        return self.backend if self.backend is not None else BackendConfig(workers=max(1, self.workers))
+
+    @staticmethod
+    def _key(text: str, bank: Bank) -> tuple[str, str]:
+        return (text, bank.name) if bank.options == BankOptions() else (text, f"{bank.name}{bank.options}")
+
     def _evaluate(self, kb: ir.KB, bank: Bank) -> tuple[Metrics, int]:
         text = format_kb(kb)
-        key = (text, bank.name)
-        if bank.options != BankOptions():
-            key = (text, f"{bank.name}{bank.options}")
+        key = self._key(text, bank)
         if key in self._cache:
             return self._cache[key][0], 0
         specs = bank.specs()
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "kb.kb"
             path.write_text(text, encoding="utf-8")
-            records = run_bank(self.domain, specs, str(path), workers=self.workers, progress=False)
+            records = run_bank(self.domain, specs, str(path), progress=False, backend=self._backend())
         m = measure(records, bank.name, self.health)
         self._cache[key] = (m, len(specs))
         self.records[key] = records
@@ -199,15 +210,34 @@ class Verifier:
 
     def smoke_gate(self, kb: ir.KB) -> str:
         """'' when n focus episodes run: the KB loads, rules fire, actions bind; else a message."""
+        return self._smoke(kb)[1]
+
+    def _smoke(self, kb: ir.KB) -> tuple[str, str]:
+        """('', '') or (rejection reason, message) from the smoke episodes."""
         engine = Engine(check(kb))
         domain = get_domain(self.domain)
         for spec in self.focus.specs()[: self.smoke]:
-            rec = run_episode(engine, domain, spec)
+            rec = run_episode(engine, domain, spec, budgets=self._backend().budgets)
             if rec.error:
-                return f"episode {spec.episode_id}: {rec.error}"
+                return ("budget_exceeded" if rec.error_kind == "budget" else "execution_failed"), f"episode {spec.episode_id}: {rec.error}"
             if rec.steps == 0 and not rec.success:
-                return f"episode {spec.episode_id}: no rule fired on the first state"
-        return ""
+                return "execution_failed", f"episode {spec.episode_id}: no rule fired on the first state"
+        return "", ""
+
+    def _over_budget(self, base: ir.KB, candidate: ir.KB) -> str:
+        """Episodes where the candidate ran out of a budget and the current KB did not."""
+        bt, ct = format_kb(base), format_kb(candidate)
+        lines = []
+        for bank in (self.focus, self.protect):
+            before = {r.episode_id: r for r in self.records.get(self._key(bt, bank), [])}
+            for r in self.records.get(self._key(ct, bank), []):
+                b = before.get(r.episode_id)
+                if r.error_kind == "budget" and (b is None or b.error_kind != "budget"):
+                    lines.append(f"{bank.name} episode {r.episode_id}: {r.error}")
+        if not lines:
+            return ""
+        more = f" (and {len(lines) - 3} more)" if len(lines) > 3 else ""
+        return f"{len(lines)} rollout(s) of the candidate exceeded a budget{more}:\n  " + "\n  ".join(lines[:3])
 
     def verify(self, base: ir.KB, candidate: ir.KB) -> Verdict:
         try:
@@ -216,17 +246,20 @@ class Verifier:
             return Verdict(False, "apply_failed", e.render())
         episodes = 0
         try:
-            msg = self.smoke_gate(candidate)
+            reason, msg = self._smoke(candidate)
         except KintsugiError as e:
-            msg = str(e)
+            reason, msg = "execution_failed", str(e)
         episodes += self.smoke
         if msg:
-            return Verdict(False, "execution_failed", msg, eval_episodes=episodes)
+            return Verdict(False, reason, msg, eval_episodes=episodes)
         fb, n1 = self._evaluate(base, self.focus)
         fa, n2 = self._evaluate(candidate, self.focus)
         pb, n3 = self._evaluate(base, self.protect)
         pa, n4 = self._evaluate(candidate, self.protect)
         episodes += n1 + n2 + n3 + n4
+        over = self._over_budget(base, candidate)
+        if over:
+            return Verdict(False, "budget_exceeded", over, fb, fa, pb, pa, episodes)
         ok, reason = accepts(pb.solved, pa.solved, fb.solved, fa.solved, fb.health, fa.health)
         message = {
             "focused_failed": "the focused bank did not improve" + (" (nor did the declared health metric at equal success)" if self.health else ""),
