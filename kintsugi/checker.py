@@ -181,8 +181,19 @@ class Checker:
     def _suggest(name: str, pool) -> list[str]:
         import difflib
 
-        close = difflib.get_close_matches(name, sorted(pool), n=3)
-        return [f"did you mean {', '.join(close)}?"] if close else []
+        pool = sorted(set(pool))
+        lower: dict[str, list[str]] = {}
+        for p in pool:  # case-insensitive: `do read` finds the skill READ
+            lower.setdefault(p.lower(), []).append(p)
+        close = difflib.get_close_matches(name.lower(), sorted(lower), n=3)
+        names = [n for c in close for n in lower[c]]
+        return [f"did you mean {', '.join(names)}?"] if names else []
+
+    def _action_notes(self, name: str) -> list[str]:
+        upper = [s for s in self.skills if s.lower() == name and s != name]
+        if upper:
+            return [f"{upper[0]} is a skill; an action names an operator: declare `operator {name} skill {upper[0]}.`"]
+        return self._suggest(name, list(self.operators) + list(self.skills))
 
     # ------------------------------------------------------------ terms
     def term_type(self, t: ir.Term, want: str, scope: _Scope) -> None:
@@ -212,7 +223,8 @@ class Checker:
                 if want not in ("int", "any"):
                     self.err("type-mismatch", f"threshold {t.name} is an int; a {want} is expected", t.span)
             elif want in ("int", "str"):
-                self.err("type-mismatch", f"constant {t.name} where an {want} is expected", t.span)
+                notes = self._suggest(t.name, self.thresholds) if want == "int" and t.name not in self.objects else []
+                self.err("type-mismatch", f"constant {t.name} where an {want} is expected", t.span, notes=notes)
             elif t.name in self.objects and not self.compatible(self.objects[t.name], want):
                 self.err("type-mismatch", f"object {t.name} has type {self.objects[t.name]}; a {want} is expected", t.span)
         elif isinstance(t, ir.Func):
@@ -462,7 +474,7 @@ class Checker:
                 "unresolved-action",
                 f"action {action.name} resolves to no operator or skill",
                 action.span,
-                notes=self._suggest(action.name, list(self.operators) + list(self.skills)),
+                notes=self._action_notes(action.name),
             )
             for a in action.args:
                 self.term_type(a, "any", scope)

@@ -426,13 +426,51 @@ def _syntax_diagnostic(file: str, text: str, err: lark.exceptions.UnexpectedInpu
         if "DOT" in expected and tok.type in ENTRY_TOKEN_TYPES:
             msg = f'missing "." before {value!r}: every entry ends with "."'
         elif value in ir.KEYWORDS and "LNAME" in expected:
-            msg = f"{value!r} is a reserved word and cannot be used as a name"
+            msg = f"{value!r} is a reserved word and cannot be used as a name; {reserved_hint(value)}"
         elif tok.type == "VAR" and prev_is_do(text, tok):
-            msg = f"unexpected {value!r}: an action names an operator or skill with a lowercase name"
+            msg = (
+                f"unexpected {value!r}: an action is lowercase (an operator, or a skill with a lowercase name); "
+                f"an uppercase skill is reached through an operator: `operator {value.lower()} skill {value}.` then `do {value.lower()}`"
+            )
         elif value == ":-" and "DO" in expected:
             msg = "a policy rule uses `when <guard> do <action>`, not `:-`"
     width = max(1, len(value)) if tok.type != "$END" else 1
     return Diagnostic("syntax", msg, Span(file, line, col, line, col + width))
+
+
+#: names to suggest for reserved words that are also common domain words
+RESERVED_ALTERNATIVES = {
+    "target": ("goal", "target_obj"),
+    "type": ("kind", "obj_type"),
+    "object": ("item", "obj"),
+    "step": ("phase", "stage"),
+    "done": ("finished", "is_done"),
+    "source": ("origin", "from_place"),
+    "ground": ("floor", "on_floor"),
+    "field": ("area", "plot"),
+    "task": ("job", "goal_task"),
+    "skill": ("ability", "skill_of"),
+    "for": ("for_", "used_for"),
+    "in": ("inside", "in_"),
+    "true": ("yes", "holds"),
+    "priority": ("rank", "urgency"),
+    "pre": ("before", "pre_"),
+    "eff": ("effect", "eff_"),
+}
+
+
+def reserved_hint(word: str) -> str:
+    """A suggestion for a name that collides with a keyword (`target` -> `goal`, `target_obj`)."""
+    alts = RESERVED_ALTERNATIVES.get(word, (f"{word}_", f"my_{word}"))
+    return f"rename it, e.g. {alts[0]} or {alts[1]}"
+
+
+_RESERVED_MSG = re.compile(r"name '([a-z_]+)' is a reserved word$")
+
+
+def _with_reserved_hint(message: str) -> str:
+    m = _RESERVED_MSG.search(message)
+    return f"{message}; {reserved_hint(m.group(1))}" if m else message
 
 
 def prev_is_do(text: str, tok) -> bool:
@@ -513,7 +551,7 @@ def parse_text(text: str, file: str = "<kb>") -> ir.Module:
         span = _span(file, meta) if meta is not None else Span(file)
         sources = SourceCache()
         sources.add(file, text)
-        raise KBSyntaxError([Diagnostic("syntax", str(orig), span)], sources) from None
+        raise KBSyntaxError([Diagnostic("syntax", _with_reserved_hint(str(orig)), span)], sources) from None
     name = None
     includes: list[ir.Include] = []
     entries: list = []
