@@ -50,3 +50,21 @@ def test_lowercase_skills_and_zero_argument_forms_are_valid():
     text = BASE + 'skill read = p("y").\nrule A priority 2 when true do read.\nrule B priority 1 do heat_on.\n'
     checked = check(kb_from_text(text, "t.kb"))
     assert set(checked.rules) == {"A", "B"}
+
+
+def test_the_forms_dsl_md_documents_for_zero_arguments_doc_strings_and_no_when():
+    text = (
+        'raw heater_is_on "the heater\'s relay is closed".\n'
+        "primitive read.\n"
+        'type mode "how the thermostat runs".\n'
+        "skill READ = read().\n"
+        "operator refresh skill READ.\n"
+        "rule Idle priority 1 when true do refresh.\n"
+        "rule Fallback priority 0 do refresh.\n"
+    )
+    checked = check(kb_from_text(text, "t.kb"))
+    assert checked.rules["Fallback"].guard == () or all(type(g).__name__ == "TrueLit" for g in checked.rules["Fallback"].guard)
+    from kintsugi.engine import Engine, State
+
+    d = Engine(checked).decide(State.of([("heater_is_on",)]))
+    assert d.rule == "Idle" and d.calls[0].name == "read" and d.calls[0].args == ()
