@@ -181,6 +181,28 @@ def _syntax(fn, diff: KBDiff, *args):
         ) from None
 
 
+def _refuse_unbounded(base: ir.KB, warnings, diff: KBDiff) -> None:
+    """An edit may not introduce recursion that the grounder cannot finish (the checker's
+    ``unbounded-recursion`` warning is an applier error for edits; warnings the KB already
+    had stay warnings)."""
+    new = [w for w in warnings if w.code == "unbounded-recursion"]
+    if not new:
+        return
+    try:
+        old = {(w.key, w.message) for w in check(base).warnings if w.code == "unbounded-recursion"}
+    except KBError:
+        old = set()
+    added = [replace(w, severity="error") for w in new if (w.key, w.message) not in old]
+    if added:
+        body = "\n".join(w.render() for w in added)
+        raise DiffError(
+            f"{diff.op} {diff.key}: the edit makes the grounder unbounded (it would never finish a decision):\n{body}\n"
+            "bound the recursion in the direction it grows, or build no new terms in a recursive head",
+            reason="apply_failed",
+            diagnostics=added,
+        )
+
+
 def apply(kb: ir.KB, diff: KBDiff) -> tuple[ir.KB, Audit]:
     """Apply one diff; raise DiffError if it is not admitted or the result does not type-check."""
     layers, _doc = OPERATIONS[diff.op]
@@ -245,11 +267,12 @@ def apply(kb: ir.KB, diff: KBDiff) -> tuple[ir.KB, Audit]:
                 after = entries[i].dsl()
     new_kb = kb.replace_entries(tuple(entries))
     try:
-        check(new_kb)
+        checked = check(new_kb)
     except KBError as e:
         raise DiffError(
             f"{diff.op} {diff.key}: the edited KB does not type-check:\n{e.render()}", reason="apply_failed", diagnostics=e.diagnostics
         ) from None
+    _refuse_unbounded(kb, checked.warnings, diff)
     audit = Audit(
         op=diff.op,
         layer=diff.layer,
