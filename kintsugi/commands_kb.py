@@ -142,7 +142,9 @@ def cmd_solve(args) -> int:
         return _solve_explain(args, engine, state)
     if args.compare:
         return _solve_compare(args, engine, state)
-    decision = engine.decide(state, why_not=args.why_not)
+    from .budgets import DEFAULT_BUDGETS, call_guarded
+
+    decision = call_guarded(engine, DEFAULT_BUDGETS, lambda: engine.decide(state, why_not=args.why_not))
     if args.emit_next_state:
         text = dumps_state(next_state(state, decision))
         if args.emit_next_state == "-":
