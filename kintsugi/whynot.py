@@ -238,11 +238,10 @@ def _prefix(l: ir.AtomLit) -> str:
 def _failure(p: Part, frontier: list[Binding], model: Model, thresholds: dict[str, int]) -> Failure:
     l = p.lit
     lv = _vars(p.run)
-    details: list[str] = []
+    rows: list[tuple[list[str], str]] = []
     for b in frontier:
         sub = b.as_dict()
-        ctx = [text for vs, text in b.seen if vs & lv]
-        head = ", ".join(dict.fromkeys(ctx))
+        ctx = list(dict.fromkeys(text for vs, text in b.seen if vs & lv))
         if isinstance(l, ir.AtomLit) and not l.negated:
             shown = lit_with_values(l, sub, thresholds)
             if shown == l.dsl():
@@ -253,11 +252,18 @@ def _failure(p: Part, frontier: list[Binding], model: Model, thresholds: dict[st
             d = f"{lit_with_values(ir.AtomLit(l.atom, False, l.prev), sub, thresholds)} holds"
         else:
             d = f"{lit_with_values(l, sub, thresholds)} fails"
-        d = f"{head}: {d}" if head else d
-        if d not in details:
-            details.append(d)
+        if (ctx, d) not in rows:
+            rows.append((ctx, d))
+    # the context atoms every binding shares are said once, before the ones that differ
+    common = [a for a in rows[0][0] if all(a in c for c, _ in rows[1:])] if len(rows) > 1 else []
+    details = []
+    for ctx, d in rows:
+        rest = [a for a in ctx if a not in common]
+        details.append(f"{', '.join(rest)}: {d}" if rest else d)
     more = len(details) - SHOW
     text = "; ".join(details[:SHOW]) + (f"; and {more} more" if more > 0 else "")
+    if common:
+        text = f"given {', '.join(common)}; {text}"
     kind = "compare" if isinstance(l, ir.Cmp) else ("holds" if l.negated else "absent")  # type: ignore[union-attr]
     return Failure(p.where, l.dsl(), p.key, text, kind)
 

@@ -158,3 +158,20 @@ def test_solve_cli_explain_and_compare(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data[0]["holds"] is False and data[0]["children"]
     assert main(["solve", str(THERMO), "--state", str(state), "--compare", str(KITCHEN)]) == 3  # the state is the kitchen's
+
+
+def test_shared_bindings_are_said_once():
+    e = Engine.from_file(ROOT / "kb" / "alfworld" / "alfworld.kb")
+    d = e.decide(load_state(ROOT / "kb" / "alfworld" / "states" / "open_goal_recep.json"), why_not=True)
+    f = _wn(d, "DepositHeld").failures[0]
+    assert f.literal == "adm_put(O, R)" and f.key == "S0.raw.adm_put"
+    assert f.text.startswith("given holding(creditcard_1), ready(creditcard_1); deliver_to(drawer_1): no atom adm_put(creditcard_1, drawer_1); ")
+    assert f.text.endswith("; and 4 more")
+
+
+def test_solve_json_has_the_next_state_fields(capsys):
+    state = ROOT / "kb" / "examples" / "states" / "start.json"
+    assert main(["solve", str(KITCHEN), "--state", str(state), "--format", "json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert ["did", ["go", "cabinet_2"]] in out["fields"] or any(f[0] == "did" for f in out["fields"])
+    assert "why_not" in out and "trace" in out  # the decision's own keys are unchanged
