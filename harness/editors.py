@@ -6,6 +6,8 @@
   sandbox tools (function calling) and ends its turn with ``submit_diff``.
 * ``mock:<responses.jsonl>``: the same litellm client path, with each assistant turn taken
   from the file through litellm's ``mock_response`` / ``mock_tool_calls``. No network.
+* ``search[:seed=N,...]``: no model; candidates from the failure evidence, pre-screened on
+  the saved failure states (:mod:`.search`).
 """
 
 from __future__ import annotations
@@ -229,8 +231,12 @@ class LiteLLMEditor(Editor):
 
 def make_editor(spec: str) -> Editor:
     kind, _, arg = spec.partition(":")
+    if kind == "search":
+        from .search import parse_spec
+
+        return parse_spec(arg)
     if not arg:
-        raise EditorError(f"editor {spec!r}: use litellm:<model>, replay:<proposals.jsonl> or mock:<responses.jsonl>")
+        raise EditorError(f"editor {spec!r}: use litellm:<model>, replay:<proposals.jsonl>, mock:<responses.jsonl> or search[:seed=N]")
     if kind == "replay":
         return ReplayEditor(arg)
     if kind == "litellm":
@@ -241,4 +247,4 @@ def make_editor(spec: str) -> Editor:
         except (OSError, json.JSONDecodeError) as e:
             raise EditorError(f"cannot read mock responses {arg}: {e}") from None
         return LiteLLMEditor(os.environ.get("KINTSUGI_MOCK_MODEL", "gpt-4o-mini"), mock_turns=turns)
-    raise EditorError(f"unknown editor kind {kind!r} (litellm, replay, mock)")
+    raise EditorError(f"unknown editor kind {kind!r} (litellm, replay, mock, search)")

@@ -23,6 +23,7 @@ from kintsugi.domain import BankOptions
 from kintsugi.verifier import Bank, Verifier, guard_heldout, measure
 
 from .editors import Editor, Round
+from .evidence import FILE_NAME as POINTS_FILE, failure_points, write_points
 from .export import export_markdown
 from .sandbox import Sandbox
 from .summaries import bank_summary
@@ -71,10 +72,13 @@ def evolve(
     episodes: int | None = None,
     allow_heldout: bool = False,
     backend=None,
+    budget_episodes: int | None = None,
+    banks: tuple[Bank, Bank] | None = None,
+    max_accepted: int | None = None,
     out=sys.stderr,
 ) -> EvolveResult:
     # refuse held-out tuning before anything is written
-    guard_heldout(Bank(domain, focus, limit, BankOptions(split, episodes)), Bank(domain, protect, limit, BankOptions(split, episodes)), allow_heldout)
+    guard_heldout(*(banks or (Bank(domain, focus, limit, BankOptions(split, episodes)), Bank(domain, protect, limit, BankOptions(split, episodes)))), allow_heldout)
     run_dir = Path(run_dir).resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     kb = load_kb(scaffold)
@@ -88,8 +92,9 @@ def evolve(
     man = manifest(domain=domain, scaffold=str(scaffold), focus=focus, protect=protect, health=health, editor=editor.name, model=editor.model, rounds=rounds, split=split, episodes=episodes, allow_heldout=allow_heldout)
     run_id = ledger.start_run(man)
     options = BankOptions(split=split, episodes=episodes)
+    focus_bank, protect_bank = banks or (Bank(domain, focus, limit, options), Bank(domain, protect, limit, options))
     verifier = Verifier(
-        domain, Bank(domain, focus, limit, options), Bank(domain, protect, limit, options),
+        domain, focus_bank, protect_bank,
         health=health, smoke=smoke, workers=workers, allow_heldout=allow_heldout, backend=backend,
     )
     result = EvolveResult(run_dir)
@@ -104,6 +109,7 @@ def evolve(
         verifier._evaluate(active, verifier.focus)
         recs = verifier.records[(format_kb(active), verifier.focus.name)]
         text = bank_summary(recs, focus)
+        write_points(run_dir / "summaries" / POINTS_FILE, failure_points(recs))
         return text
 
     active, m0 = current_records()
@@ -112,6 +118,12 @@ def evolve(
     accepted = 0
     feedback = ""
     for k in range(1, rounds + 1):
+        if budget_episodes is not None and ledger.budget(run_id)["eval_episodes"] >= budget_episodes:
+            print(f"round {k}: the episode budget ({budget_episodes}) is spent", file=out)
+            break
+        if max_accepted is not None and accepted >= max_accepted:
+            print(f"round {k}: {accepted} edits accepted, the limit", file=out)
+            break
         summary = run_verifier()
         (run_dir / "summaries" / f"round_{k:03d}.md").write_text(summary, encoding="utf-8")
         (run_dir / "summaries" / "latest.md").write_text(summary, encoding="utf-8")

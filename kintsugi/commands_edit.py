@@ -1,4 +1,4 @@
-"""Subcommands for edits: apply, verify, gate, diff-schema, ledger."""
+"""Subcommands for edits: apply, verify, gate, evolve, repair, export, diff-schema, ledger."""
 
 from __future__ import annotations
 
@@ -151,6 +151,34 @@ def cmd_evolve(args) -> int:
     return 0
 
 
+def cmd_repair(args) -> int:
+    """The search editor in the evolve loop: repair a KB from its failures, without an LLM."""
+    from .edits import write_kb_atomic
+    from .gate import load_kb
+    from .harness.loop import evolve
+    from .harness.search import SearchEditor
+
+    if args.budget_episodes is not None and args.budget_episodes < 1:
+        raise KintsugiError("--budget-episodes must be positive")
+    run_dir = args.run_dir or Path("runs") / f"repair-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
+    editor = SearchEditor(args.seed)
+    result = evolve(
+        args.domain, args.kb, editor, focus=args.focus, protect=args.protect, run_dir=run_dir, rounds=args.rounds,
+        health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit, budget_episodes=args.budget_episodes,
+        split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=_backend(args),
+    )
+    repaired = Path(result.run_dir) / "kb" / "active.kb"
+    if args.output:
+        write_kb_atomic(args.output, load_kb(repaired))
+    solved, total = result.final_focus
+    start = round(result.curve[0][1] * total) if result.curve else 0
+    print(json.dumps({
+        "run_dir": str(result.run_dir), "kb": str(args.output or repaired), "focus_before": [start, total], "final_focus": [solved, total],
+        "budget": result.budget, "screened": sum(r["screened"] for r in editor.stats), "skipped_no_change": sum(r["no_change"] for r in editor.stats),
+    }, indent=2))
+    return 0 if solved > start or solved == total else 1
+
+
 def cmd_export(args) -> int:
     from .gate import load_kb
     from .harness.export import export_markdown
@@ -196,9 +224,18 @@ def register(add) -> None:
 
     sp = add("evolve", "the editing loop: verify, summarize, propose one KBDiff, gate it; repeat", cmd_evolve)
     sp.add_argument("--kb", required=True, help="starting KB (e.g. kb/<domain>/scaffold.kb)")
-    sp.add_argument("--editor", required=True, help="litellm:<model> | replay:<proposals.jsonl> | mock:<responses.jsonl>")
+    sp.add_argument("--editor", required=True, help="litellm:<model> | replay:<proposals.jsonl> | mock:<responses.jsonl> | search[:seed=N]")
     sp.add_argument("--rounds", type=int, default=20)
     sp.add_argument("--run-dir", help="sandbox run directory (default runs/evolve-...)")
+    verifier_args(sp)
+
+    sp = add("repair", "repair a KB from its failure traces with the search editor (no LLM); every candidate goes through the gate", cmd_repair)
+    sp.add_argument("kb", help="the KB to repair (left unchanged unless -o names it)")
+    sp.add_argument("--budget-episodes", type=int, help="stop proposing once the gate has spent this many evaluation episodes")
+    sp.add_argument("--rounds", type=int, default=30, help="at most this many proposals (default 30)")
+    sp.add_argument("--seed", type=int, default=0, help="search editor seed (permutes candidates of equal rank)")
+    sp.add_argument("--run-dir", help="run directory (default runs/repair-...)")
+    sp.add_argument("-o", "--output", help="write the repaired KB here (atomically)")
     verifier_args(sp)
 
     sp = add("export", "print a paper-readable Markdown export of a KB grouped by layer", cmd_export)

@@ -99,7 +99,7 @@ def run_episode(
             env_s += time.perf_counter() - t
             rec.steps += 1
             rec.invalid_actions += int(result.invalid)
-            entry.update(rule=decision.rule_key, action=decision.action, calls=[c.render() for c in decision.calls], feedback=result.feedback)
+            entry.update(rule=decision.rule_key, action=decision.action, calls=[c.render() for c in decision.calls], feedback=result.feedback, invalid=bool(result.invalid))
             prev = decision.fields
             obs = result.observation
             if result.success:

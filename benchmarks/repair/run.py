@@ -1,0 +1,273 @@
+"""Repair benchmark: inject seeded faults into a working KB (or its world) and let the search
+editor repair them through the gate.
+
+    python benchmarks/repair/run.py --domain kitchen --faults 30 --json -
+
+For each fault: the unmutated KB's focus/protect/held-out levels are measured once; the
+faulty KB (or the unmutated KB in a drifted world) is measured on the focus bank, and a
+fault that does not change focus success is excluded (and counted). The rest are handed to
+``evolve`` with the search editor, which sees only the faulty KB in its sandbox (never the
+unmutated KB, the fault, or the ledger). A fault is *repaired* when the final KB's focus is
+back to the unmutated level, protect did not regress below the unmutated level, and the
+held-out bank (never shown to the editor) is no worse than the unmutated KB's.
+
+``--faults N`` is the number of effective faults wanted: faults are drawn (seeded,
+round-robin over the classes) until N changed focus success or the pool ran out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+sys.path.insert(0, str(HERE))
+os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from faults import MUTATIONS, Fault, mutations  # noqa: E402
+
+import drift as drift_mod  # noqa: E402
+from kintsugi.domain import BankOptions, EpisodeSpec  # noqa: E402
+from kintsugi.gate import load_kb  # noqa: E402
+from kintsugi.harness.loop import evolve  # noqa: E402
+from kintsugi.harness.search import SearchEditor  # noqa: E402
+from kintsugi.syntax import kb_from_text  # noqa: E402
+from kintsugi.verifier import Bank, Verifier  # noqa: E402
+
+
+@dataclass(frozen=True)
+class FixedBank(Bank):
+    """A bank of explicit episodes (e.g. one MetaWorld seed per MT10 task)."""
+
+    fixed: tuple = ()
+    fixed_split: str = "train"
+
+    def specs(self) -> list[EpisodeSpec]:
+        return list(self.fixed)
+
+    def split(self) -> str:
+        return self.fixed_split
+
+    def heldout(self) -> bool:
+        return self.fixed_split == "heldout"
+
+
+def _mw_bank(domain: str, split: str, index: int, tasks: int | None) -> FixedBank:
+    from kintsugi.registry import get_domain
+
+    specs = get_domain("metaworld").specs("mt10", BankOptions(split=split, episodes=index + 1))
+    per = {}
+    for s in specs:
+        per.setdefault(s.family, []).append(s)
+    chosen = [v[index] for k, v in sorted(per.items())][: tasks or None]
+    fixed = tuple(EpisodeSpec(domain, f"mt10-{split}-{index}", s.episode_id, s.horizon, s.family, s.seed, s.params) for s in chosen)
+    return FixedBank(domain, f"mt10-{split}-{index}", fixed=fixed, fixed_split=split)
+
+
+def _alf_bank(domain: str, bank: str, per_family: int, offset: int, split: str) -> FixedBank:
+    from kintsugi.registry import get_domain
+
+    specs = get_domain("alfworld").specs(bank)
+    per: dict[str, list] = {}
+    for s in specs:
+        per.setdefault(s.family, []).append(s)
+    chosen = [s for fam in sorted(per) for s in per[fam][offset : offset + per_family]]
+    fixed = tuple(EpisodeSpec(domain, f"{Path(bank).stem}-{offset}-{per_family}", s.episode_id, s.horizon, s.family, s.seed, s.params) for s in chosen)
+    return FixedBank(domain, f"{Path(bank).stem}-{offset}-{per_family}", fixed=fixed, fixed_split=split)
+
+
+#: domain -> (KB, bank factory(domain name) -> (focus, protect, heldout))
+def banks_for(domain: str, args) -> tuple[Bank, Bank, Bank]:
+    if domain.startswith("kitchen"):
+        return Bank(domain, "seed:0-29"), Bank(domain, "seed:30-59"), Bank(domain, "heldout")
+    if domain.startswith("textcraft"):
+        return Bank(domain, "seed:0-29"), Bank(domain, "seed:30-59"), Bank(domain, "seed:1000-1029")
+    if domain.startswith("metaworld"):
+        return _mw_bank(domain, "train", 0, args.tasks), _mw_bank(domain, "train", 1, args.tasks), _mw_bank(domain, "heldout", 0, args.tasks)
+    if domain.startswith("alfworld"):
+        dev = str(ROOT / "kb/alfworld/banks/dev_seen.txt")
+        train = str(ROOT / "kb/alfworld/banks/dev_train.txt")
+        return _alf_bank(domain, "@" + dev, 1, 0, "dev"), _alf_bank(domain, "@" + train, 1, 0, "train"), _alf_bank(domain, "@" + dev, 1, 3, "dev")
+    raise SystemExit(f"no banks for domain {domain}")
+
+
+KBS = {
+    "kitchen": "kb/examples/kitchen.kb",
+    "textcraft": "kb/textcraft/textcraft.kb",
+    "metaworld": "kb/metaworld/metaworld.kb",
+    "alfworld": "kb/alfworld/alfworld.kb",
+}
+
+
+def rebank(b: Bank, domain: str) -> Bank:
+    if isinstance(b, FixedBank):
+        fixed = tuple(EpisodeSpec(domain, s.bank, s.episode_id, s.horizon, s.family, s.seed, s.params) for s in b.fixed)
+        return FixedBank(domain, b.name, fixed=fixed, fixed_split=b.fixed_split)
+    return Bank(domain, b.name, b.limit, b.options)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--domain", required=True, choices=sorted(KBS))
+    ap.add_argument("--faults", type=int, default=30, help="effective faults wanted (default 30)")
+    ap.add_argument("--classes", default=",".join(MUTATIONS + ("drift",)), help="comma-separated fault classes")
+    ap.add_argument("--seed", type=int, default=0, help="fault seed")
+    ap.add_argument("--editor-seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=12, help="proposals per fault (default 12)")
+    ap.add_argument("--max-accepted", type=int, default=10)
+    ap.add_argument("--budget-episodes", type=int, default=800, help="evaluation episodes per fault (default 800)")
+    ap.add_argument("--max-injected", type=int, default=200, help="stop drawing faults after this many (default 200)")
+    ap.add_argument("--tasks", type=int, help="metaworld: only the first N MT10 tasks per bank")
+    ap.add_argument("--json", help="write the result JSON here (- for stdout)")
+    ap.add_argument("--keep", help="keep run directories under this folder")
+    args = ap.parse_args(argv)
+    classes = tuple(c for c in args.classes.split(",") if c)
+    t_all = time.perf_counter()
+    kb_path = ROOT / KBS[args.domain]
+    base_kb = load_kb(kb_path)
+    focus, protect, heldout = banks_for(args.domain, args)
+    ref = Verifier(args.domain, focus, protect, smoke=0)
+    f0 = ref._evaluate(base_kb, focus)[0]
+    p0 = ref._evaluate(base_kb, protect)[0]
+    h0 = ref._evaluate(base_kb, heldout)[0]
+    log(f"unmutated {args.domain}: focus {focus.name} {f0.solved}/{f0.total}, protect {protect.name} {p0.solved}/{p0.total}, held-out {heldout.name} {h0.solved}/{h0.total}")
+    rows: list[dict] = []
+    excluded: dict[str, int] = {}
+    injected: dict[str, int] = {}
+    stream = _faults(args, base_kb, classes)
+    work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="repair-"))
+    work.mkdir(parents=True, exist_ok=True)
+    for fault in stream:
+        if len(rows) >= args.faults or sum(injected.values()) >= args.max_injected:
+            break
+        injected[fault.cls] = injected.get(fault.cls, 0) + 1
+        dom = drift_mod.register(args.domain, fault.drift) if fault.drift else args.domain
+        fb = rebank(focus, dom)
+        kb = base_kb if fault.drift else kb_from_text(fault.kb_text, f"{fault.fault_id}.kb")
+        v = Verifier(dom, fb, rebank(protect, dom), smoke=0)
+        fm = v._evaluate(kb, fb)[0]
+        if fm.solved == (ref._evaluate(base_kb, focus)[0].solved if not fault.drift else f0.solved):
+            excluded[fault.cls] = excluded.get(fault.cls, 0) + 1
+            log(f"{fault.fault_id} {fault.description}: focus unchanged ({fm.solved}/{fm.total}), excluded")
+            continue
+        rows.append(repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, work))
+    table = aggregate(rows, injected, excluded, classes)
+    out = {
+        "domain": args.domain, "kb": KBS[args.domain], "fault_seed": args.seed, "editor_seed": args.editor_seed,
+        "banks": {"focus": focus.name, "protect": protect.name, "heldout": heldout.name},
+        "unmutated": {"focus": [f0.solved, f0.total], "protect": [p0.solved, p0.total], "heldout": [h0.solved, h0.total]},
+        "budget": {"rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes},
+        "table": table, "faults": rows, "wall_s": round(time.perf_counter() - t_all, 1),
+    }
+    print_table(table, sys.stderr)
+    if args.json:
+        text = json.dumps(out, indent=2, sort_keys=True) + "\n"
+        if args.json == "-":
+            sys.stdout.write(text)
+        else:
+            Path(args.json).write_text(text, encoding="utf-8")
+    return 0
+
+
+def _faults(args, base_kb, classes):
+    muts = mutations(base_kb, args.seed, tuple(c for c in classes if c in MUTATIONS))
+    drifts = list(drift_mod.DRIFTS.get(args.domain, ())) if "drift" in classes else []
+    k = 0
+    n_classes = max(1, len([c for c in classes if c in MUTATIONS]))
+    for i, f in enumerate(muts):
+        yield f
+        if drifts and (i + 1) % n_classes == 0:
+            d = drifts.pop(0)
+            k += 1
+            yield Fault(f"drift-{k:03d}", "drift", f"{args.domain} drift {d}", drift=d)
+    for d in drifts:
+        k += 1
+        yield Fault(f"drift-{k:03d}", "drift", f"{args.domain} drift {d}", drift=d)
+
+
+def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, work) -> dict:
+    t0 = time.perf_counter()
+    fdir = work / fault.fault_id
+    fdir.mkdir(parents=True, exist_ok=True)
+    start = fdir / "faulty.kb"
+    from kintsugi.syntax import format_kb
+
+    start.write_text(format_kb(kb), encoding="utf-8")
+    editor = SearchEditor(args.editor_seed)
+    fb, pb = rebank(focus, dom), rebank(protect, dom)
+    res = evolve(
+        dom, start, editor, focus=fb.name, protect=pb.name, run_dir=fdir / "run", rounds=args.rounds, smoke=0, workers=1,
+        budget_episodes=args.budget_episodes, banks=(fb, pb), max_accepted=args.max_accepted, out=open(fdir / "evolve.log", "w"),
+    )
+    final = load_kb(fdir / "run" / "kb" / "active.kb")
+    v = Verifier(dom, fb, pb, smoke=0)
+    ff = v._evaluate(final, fb)[0]
+    pf = v._evaluate(final, pb)[0]
+    hf = v._evaluate(final, rebank(heldout, dom))[0]
+    hm = v._evaluate(kb, rebank(heldout, dom))[0]
+    b = res.budget
+    repaired = ff.solved >= f0.solved and pf.solved >= p0.solved and hf.solved >= h0.solved
+    row = {
+        "fault": fault.fault_id, "class": fault.cls, "description": fault.description,
+        "focus": {"unmutated": f0.solved, "faulty": fm.solved, "final": ff.solved, "total": ff.total},
+        "protect": {"unmutated": p0.solved, "final": pf.solved, "total": pf.total},
+        "heldout": {"unmutated": h0.solved, "faulty": hm.solved, "final": hf.solved, "total": hf.total},
+        "repaired": repaired, "accepted": b["accepted"], "candidates_tried": b["attempted"],
+        "screened": sum(r["screened"] for r in editor.stats), "skipped_no_change": sum(r["no_change"] for r in editor.stats),
+        "episodes": b["eval_episodes"], "wall_s": round(time.perf_counter() - t0, 1),
+        "accepted_edits": _accepted(fdir / "run"),
+    }
+    log(f"{fault.fault_id} {fault.description}: focus {fm.solved}->{ff.solved}/{ff.total} (unmutated {f0.solved}), held-out {hf.solved}/{hf.total} (unmutated {h0.solved}); "
+        f"{'REPAIRED' if repaired else 'not repaired'}; {b['accepted']} accepted / {b['attempted']} tried, {b['eval_episodes']} episodes, {row['wall_s']} s")
+    return row
+
+
+def _accepted(run_dir: Path) -> list[str]:
+    from kintsugi.ledger import Ledger
+
+    led = Ledger(run_dir / "ledger.sqlite")
+    return [f"{p['diff'].get('op')} {p['diff'].get('key')}" for p in led.proposals() if p["decision"] == "kept"]
+
+
+def aggregate(rows, injected, excluded, classes) -> list[dict]:
+    out = []
+    for c in classes + ("all_mutations",):
+        rs = [r for r in rows if (r["class"] == c if c != "all_mutations" else r["class"] in MUTATIONS)]
+        inj = sum(injected.get(x, 0) for x in (MUTATIONS if c == "all_mutations" else (c,)))
+        exc = sum(excluded.get(x, 0) for x in (MUTATIONS if c == "all_mutations" else (c,)))
+        if not inj:
+            continue
+        n = len(rs)
+        mean = lambda k: round(sum(r[k] for r in rs) / n, 1) if n else None  # noqa: E731
+        out.append({
+            "class": c, "injected": inj, "excluded": exc, "faults": n, "repaired": sum(r["repaired"] for r in rs),
+            "repaired_pct": round(100 * sum(r["repaired"] for r in rs) / n, 1) if n else None,
+            "accepted_edits": mean("accepted"), "candidates_tried": mean("candidates_tried"), "screened": mean("screened"),
+            "episodes": mean("episodes"), "wall_s": mean("wall_s"),
+        })
+    return out
+
+
+def print_table(table, f) -> None:
+    hdr = f"{'class':<18} {'inj':>4} {'excl':>5} {'n':>3} {'repaired':>9} {'accepted':>9} {'tried':>6} {'screened':>9} {'episodes':>9} {'wall s':>7}"
+    print(hdr, file=f)
+    for r in table:
+        rep = f"{r['repaired']}/{r['faults']}" if r["faults"] else "-"
+        print(f"{r['class']:<18} {r['injected']:>4} {r['excluded']:>5} {r['faults']:>3} {rep:>9} {r['accepted_edits'] or 0:>9} {r['candidates_tried'] or 0:>6} "
+              f"{r['screened'] or 0:>9} {r['episodes'] or 0:>9} {r['wall_s'] or 0:>7}", file=f)
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""Failure points: the decisions where failed episodes went wrong, as data an editor can re-decide.
+
+From the runner's failed-episode step logs (every step's state, rule, action, feedback)
+this picks, per failed episode, the steps that matter:
+
+* ``last``: the final decision (no action, a wrong ``done``, or the last action at the horizon);
+* ``last_progress``: the last step whose observation held a fact never seen before in the
+  episode (after it the policy made no progress);
+* ``invalid``: the first and the last action the environment reported as having no effect;
+* ``monitor``: the first step a monitor or recovery rule fired.
+
+Each point keeps the state (raw facts and previous-step fields) so a candidate KB can be
+asked what it would do there. Nothing here reads a KB.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from kintsugi.runner import EpisodeRecord
+
+MAX_EPISODES = 24
+MAX_POINTS = 4
+FILE_NAME = "failure_points.jsonl"
+
+
+@dataclass(frozen=True)
+class FailurePoint:
+    episode_id: str
+    family: str
+    step: int
+    reason: str  # last | last_progress | invalid | monitor
+    status: str
+    rule: str | None
+    action: str | None
+    facts: tuple
+    prev: tuple
+
+    def __post_init__(self) -> None:
+        if self.reason not in ("last", "last_progress", "invalid", "monitor"):
+            raise ValueError(f"unknown failure-point reason {self.reason!r}")
+
+    def to_json(self) -> dict:
+        return {
+            "episode_id": self.episode_id, "family": self.family, "step": self.step, "reason": self.reason, "status": self.status,
+            "rule": self.rule, "action": self.action, "facts": [list(f) for f in self.facts], "prev": [list(f) for f in self.prev],
+        }
+
+    @staticmethod
+    def from_json(d: dict) -> "FailurePoint":
+        return FailurePoint(
+            d["episode_id"], d.get("family", ""), int(d["step"]), d["reason"], d.get("status", "action"), d.get("rule"), d.get("action"),
+            tuple(tuple(f) for f in d.get("facts", [])), tuple(tuple(f) for f in d.get("prev", [])),
+        )
+
+
+def _fact_key(f) -> str:
+    return json.dumps(f, sort_keys=True)
+
+
+def episode_points(rec: EpisodeRecord, limit: int = MAX_POINTS) -> list[FailurePoint]:
+    log = [s for s in rec.steps_log if "state" in s]
+    if rec.success or not log:
+        return []
+    picks: list[tuple[int, str]] = [(len(log) - 1, "last")]
+    seen: set[str] = set()
+    last_new = None
+    for i, s in enumerate(log):
+        new = {_fact_key(f) for f in s["state"].get("facts", [])} - seen
+        if new and i > 0:
+            last_new = i
+        seen |= new
+    if last_new is not None:
+        picks.append((last_new, "last_progress"))
+    invalid = [i for i, s in enumerate(log) if s.get("invalid")]
+    if invalid:
+        picks += [(invalid[0], "invalid"), (invalid[-1], "invalid")]
+    monitor = [i for i, s in enumerate(log) if str(s.get("rule") or "").startswith("L5.")]
+    if monitor:
+        picks.append((monitor[0], "monitor"))
+    out: list[FailurePoint] = []
+    taken: set[int] = set()
+    for i, reason in picks:
+        if i in taken or len(out) >= limit:
+            continue
+        taken.add(i)
+        s = log[i]
+        st = s["state"]
+        out.append(
+            FailurePoint(
+                rec.episode_id, rec.family or "", int(s.get("step", i)), reason, str(s.get("status", "action")), s.get("rule"), s.get("action"),
+                tuple(tuple(f) for f in st.get("facts", [])), tuple(tuple(f) for f in st.get("prev", [])),
+            )
+        )
+    return out
+
+
+def failure_points(records: list[EpisodeRecord], *, max_episodes: int = MAX_EPISODES) -> list[FailurePoint]:
+    """Points of up to ``max_episodes`` failed episodes, sampled across families in bank order."""
+    by_fam: dict[str, list[EpisodeRecord]] = {}
+    for r in records:
+        if not r.success:
+            by_fam.setdefault(r.family or "", []).append(r)
+    chosen: list[EpisodeRecord] = []
+    while len(chosen) < max_episodes and any(by_fam.values()):
+        for fam in sorted(by_fam):
+            if by_fam[fam] and len(chosen) < max_episodes:
+                chosen.append(by_fam[fam].pop(0))
+    out: list[FailurePoint] = []
+    for r in chosen:
+        out += episode_points(r)
+    return out
+
+
+def write_points(path: str | Path, points: list[FailurePoint]) -> Path:
+    path = Path(path)
+    path.write_text("".join(json.dumps(p.to_json(), sort_keys=True) + "\n" for p in points), encoding="utf-8")
+    return path
+
+
+def read_points(text: str) -> list[FailurePoint]:
+    return [FailurePoint.from_json(json.loads(l)) for l in text.splitlines() if l.strip()]

@@ -1,0 +1,388 @@
+"""Candidate KBDiffs from failure sites, over the closed operation vocabulary.
+
+A *site* is a failure point re-decided with the current KB: the rule that fired there,
+the other rules whose guards held (``Decision.fired``) and the higher-priority rules that
+did not fire with the literal that blocked each (``Decision.why_not``). Candidates come in
+ranks (lower first); within a rank, in the order the evidence names them:
+
+0. the literal that blocked a higher rule dropped; a comparison of the rules/predicates at
+   the site inverted; thresholds those entries use moved (pattern search: steps 1, 2, 4, ...
+   each way, then the bounds);
+1. priority changes between the rule that fired and the rules that also held;
+2. guard literals added to the rule that fired (predicates of the KB whose argument types
+   unify with the rule's variables); the other guard literals of blocked rules dropped;
+   every other threshold moved;
+3. a monitor added: an integer field or predicate against a threshold (unused thresholds
+   first), recovering through an existing rule; a monitor whose trigger holds at an
+   invalid-action site recovering with an operator's action;
+4. new L4 rules: an operator's action, a guard of one literal binding every parameter,
+   slotted just above the rule that fired;
+5. the same with a second connected literal; adjacent L7 steps swapped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field, replace
+from itertools import product
+
+from kintsugi import ir
+from kintsugi.engine import Decision
+
+from ..evidence import FailurePoint
+
+NEGATE = {"<": ">=", ">=": "<", ">": "<=", "<=": ">", "=": "!=", "!=": "="}
+GUARD_KINDS = ("field", "ground", "pred", "relation", "affordance", "raw")
+MAX_LITERAL_ADDS = 160
+MAX_RULES = 200
+
+
+@dataclass(frozen=True)
+class Candidate:
+    rank: int
+    kind: str
+    diff: dict = field(hash=False, compare=False)
+    note: str = ""
+
+    def digest(self) -> str:
+        import json
+
+        return hashlib.sha256(json.dumps(self.diff, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Site:
+    point: FailurePoint
+    decision: Decision
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def signatures(kb: ir.KB) -> dict[str, tuple[str, ...]]:
+    sig: dict[str, tuple[str, ...]] = {}
+    for e in kb.entries:
+        if isinstance(e, ir.Raw) or (isinstance(e, ir.Relation) and e.kind in GUARD_KINDS):
+            sig.setdefault(e.name, tuple(e.types))
+    return sig
+
+
+def _compatible(a: str, b: str) -> bool:
+    return a == b or "any" in (a, b)
+
+
+def var_types(lits, sig: dict, extra: dict | None = None) -> dict[str, str]:
+    out: dict[str, str] = dict(extra or {})
+    for l in lits:
+        if isinstance(l, ir.AtomLit) and not l.negated and l.atom.pred in sig:
+            for t, a in zip(sig[l.atom.pred], l.atom.args):
+                if isinstance(a, ir.Var) and a.name != "_" and a.name not in out:
+                    out[a.name] = t
+    return out
+
+
+def _guard_text(lits) -> str:
+    return ir.body_dsl(tuple(lits)) if lits else "true"
+
+
+def _diff(op: str, key: str, path: str, payload, why: str) -> dict:
+    return {"op": op, "layer": key.split(".")[0], "key": key, "path": path, "payload": payload, "rationale": f"search editor: {why}"}
+
+
+def _cmp_lits(lits):
+    return [i for i, l in enumerate(lits) if isinstance(l, ir.Cmp)]
+
+
+def _thresholds_in(entry, names: set[str]) -> set[str]:
+    text = entry.dsl()
+    return {n for n in names if n in text}
+
+
+def pattern_values(t: ir.Threshold) -> list[int]:
+    """Pattern search around the current value: +-1, +-2, +-4, ... within bounds, then the bounds."""
+    vals: list[int] = []
+    d = 1
+    while d <= max(1, t.hi - t.lo):
+        for v in (t.value + d, t.value - d):
+            if t.lo <= v <= t.hi and v != t.value and v not in vals:
+                vals.append(v)
+        d *= 2
+    for v in (t.lo, t.hi):
+        if v != t.value and v not in vals:
+            vals.append(v)
+    return vals
+
+
+def _trace_keys(node, out: set[str]) -> None:
+    if node is None:
+        return
+    if getattr(node, "key", None):
+        out.add(node.key)
+    for c in getattr(node, "children", ()):
+        _trace_keys(c, out)
+
+
+def _editable(kb: ir.KB, key: str | None):
+    e = kb.get(key) if key else None
+    return e if isinstance(e, (ir.Rule, ir.Recovery)) else None
+
+
+def _camel(name: str) -> str:
+    return "".join(p.capitalize() for p in name.split("_") if p)
+
+
+# ------------------------------------------------------------------ generators
+
+
+def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
+    sig = signatures(kb)
+    thresholds = {e.name: e for e in kb.by_kind("threshold")}
+    out: list[Candidate] = []
+    winners: list = []
+    blocked: list[tuple] = []  # (rule entry, blocked literal text)
+    mentioned_keys: set[str] = set()
+    for s in sites:
+        d = s.decision
+        w = _editable(kb, d.rule_key)
+        if w is not None and w not in winners:
+            winners.append(w)
+        if d.rule_key:
+            mentioned_keys.add(d.rule_key)
+        _trace_keys(d.trace, mentioned_keys)
+        for wn in d.why_not:
+            r = _editable(kb, wn.key)
+            if r is not None and (r, wn.literal) not in blocked:
+                blocked.append((r, wn.literal))
+            mentioned_keys.add(wn.key)
+            if wn.literal_key:
+                mentioned_keys.add(wn.literal_key)
+    mentioned = [kb.get(k) for k in sorted(mentioned_keys) if kb.get(k) is not None]
+    hot_thresholds: list[str] = []
+    for e in mentioned:
+        for n in sorted(_thresholds_in(e, set(thresholds))):
+            if n not in hot_thresholds:
+                hot_thresholds.append(n)
+
+    # rank 0: the blocking literal dropped, comparisons inverted, thresholds of the site moved
+    for r, text in blocked:
+        for i, l in enumerate(r.guard):
+            if l.dsl() == text or _loose(l.dsl()) == _loose(text):
+                out.append(Candidate(0, "guard_drop", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + r.guard[i + 1 :]), f"drop {l.dsl()} that blocked {r.name}")))
+    for r in [r for r, _ in blocked] + winners:
+        for i in _cmp_lits(r.guard):
+            l = r.guard[i]
+            flipped = ir.Cmp(NEGATE[l.op], l.left, l.right)
+            out.append(Candidate(0, "cmp_invert", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + (flipped,) + r.guard[i + 1 :]), f"invert {l.dsl()} in {r.name}")))
+    for e in mentioned:
+        if isinstance(e, ir.Relation) and e.kind == "pred":
+            out += _pred_cmp_inversions(e)
+    for n in hot_thresholds:
+        out += _threshold_moves(thresholds[n], 0)
+
+    # rank 1: priorities between the winner and the rules that also held
+    for s in sites:
+        out += _priority_moves(kb, s)
+
+    # rank 2: literals added to the winner; other literals of blocked rules dropped; other thresholds
+    for w in winners:
+        out += _literal_adds(kb, w, sig)[:MAX_LITERAL_ADDS]
+    for r, _text in blocked:
+        for i, l in enumerate(r.guard):
+            out.append(Candidate(2, "guard_drop", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + r.guard[i + 1 :]), f"drop {l.dsl()} from {r.name}")))
+    for n, t in thresholds.items():
+        if n not in hot_thresholds:
+            out += _threshold_moves(t, 2)
+
+    # rank 3: monitors
+    out += _monitors(kb, sites, sig, thresholds)
+
+    # ranks 4-5: new rules, step swaps
+    out += _new_rules(kb, sites, sig)
+    out += _step_swaps(kb)
+    out.sort(key=lambda c: c.rank)  # stable: evidence order within a rank
+    return out
+
+
+def _loose(text: str) -> str:
+    return "".join(ch for ch in text if not ch.isspace())
+
+
+def _pred_cmp_inversions(e: ir.Relation) -> list[Candidate]:
+    out = []
+    for ci, c in enumerate(e.clauses):
+        for i in _cmp_lits(c.body):
+            l = c.body[i]
+            body = c.body[:i] + (ir.Cmp(NEGATE[l.op], l.left, l.right),) + c.body[i + 1 :]
+            clauses = e.clauses[:ci] + (replace(c, body=body),) + e.clauses[ci + 1 :]
+            new = replace(e, clauses=clauses, annotations=())
+            out.append(Candidate(0, "cmp_invert", _diff("modify_predicate", e.key, "clauses", new.dsl(), f"invert {l.dsl()} in {e.name}")))
+    return out
+
+
+def _threshold_moves(t: ir.Threshold, rank: int) -> list[Candidate]:
+    return [
+        Candidate(rank, "threshold", _diff("modify_threshold", t.key, "value", {"value": v}, f"pattern search on {t.name}: {t.value} -> {v}"))
+        for v in pattern_values(t)
+    ]
+
+
+def _priority_moves(kb: ir.KB, s: Site) -> list[Candidate]:
+    d = s.decision
+    w = _editable(kb, d.rule_key)
+    out = []
+    for key, _action, prio in d.fired:
+        if key == d.rule_key:
+            continue
+        a = _editable(kb, key)
+        if a is None:
+            continue
+        pw = w.priority if w is not None else d.priority
+        if pw is None:
+            continue
+        out.append(Candidate(1, "priority", _diff("modify_priority", a.key, "priority", {"priority": pw + 1}, f"{a.name} above {d.rule_key}")))
+        if w is not None:
+            out.append(Candidate(1, "priority", _diff("modify_priority", w.key, "priority", {"priority": a.priority - 1}, f"{w.name} below {a.name}")))
+            out.append(Candidate(1, "priority", _diff("modify_priority", a.key, "priority", {"priority": w.priority}, f"{a.name} takes {w.name}'s priority")))
+            out.append(Candidate(1, "priority", _diff("modify_priority", w.key, "priority", {"priority": a.priority}, f"{w.name} takes {a.name}'s priority")))
+    return out
+
+
+def _fillings(types: tuple[str, ...], vt: dict[str, str], max_vars: int = 2):
+    """Argument tuples for a predicate: rule variables of a compatible type, or `_`."""
+    options = []
+    for t in types:
+        opts = [ir.Var(v) for v, vtype in sorted(vt.items()) if _compatible(t, vtype)]
+        options.append(opts + [ir.Var("_")])
+    for args in product(*options):
+        named = [a.name for a in args if a.name != "_"]
+        if len(named) != len(set(named)) or len(named) > max_vars:
+            continue
+        if types and not named:
+            continue
+        yield tuple(args)
+
+
+def _literal_adds(kb: ir.KB, r, sig: dict) -> list[Candidate]:
+    vt = var_types(r.guard, sig, _action_types(kb, r.action))
+    present = {l.atom for l in r.guard if isinstance(l, ir.AtomLit)}
+    out = []
+    for pred, types in sig.items():
+        if pred == "did" or pred.startswith("k_"):
+            continue
+        for args in _fillings(types, vt):
+            atom = ir.Atom(pred, args)
+            if atom in present:
+                continue
+            for neg in (False, True):
+                lit = ir.AtomLit(atom, negated=neg)
+                out.append(Candidate(2, "guard_add", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard + (lit,)), f"add {lit.dsl()} to {r.name}")))
+    return out
+
+
+def _action_types(kb: ir.KB, action: ir.Action) -> dict[str, str]:
+    op = kb.get(f"L3.operator.{action.name}")
+    out: dict[str, str] = {}
+    if isinstance(op, ir.Operator):
+        for p, a in zip(op.params, action.args):
+            if isinstance(a, ir.Var) and a.name != "_":
+                out[a.name] = p.type
+    return out
+
+
+def _int_preds(sig: dict) -> list[tuple[str, int]]:
+    return [(p, len(t)) for p, t in sig.items() if t and t[-1] == "int" and len(t) <= 2 and not p.startswith("k_")]
+
+
+def _monitors(kb: ir.KB, sites: list[Site], sig: dict, thresholds: dict) -> list[Candidate]:
+    out = []
+    text_wo = {n: sum(n in e.dsl() for e in kb.entries if not isinstance(e, ir.Threshold)) for n in thresholds}
+    order = sorted(thresholds, key=lambda n: (text_wo[n] > 0, list(thresholds).index(n)))
+    rules = [r for r in kb.by_kind("rule") if isinstance(r, ir.Rule)]
+    winners = {s.decision.rule_key for s in sites}
+    prio = _slot(kb, sites)
+    existing = {m.name for m in kb.by_kind("monitor")}
+    for n in order:
+        unused = text_wo[n] == 0
+        for p, ar in _int_preds(sig):
+            head = f"{p}(N)" if ar == 1 else f"{p}(_, N)"
+            for r in sorted(rules, key=lambda r: (r.key in winners, -r.priority)):
+                name = f"auto_{p}_{n}_{r.name.lower()}"
+                if name in existing:
+                    continue
+                payload = f"monitor {name} priority {prio} when {head}, N >= {n} recover {r.name}."
+                out.append(Candidate(3 if unused else 5, "monitor", _diff("add_monitor", f"L5.monitor.{name}", "", payload, f"no-progress monitor on {p} >= {n}")))
+    for s in sites:
+        if s.point.reason != "invalid":
+            continue
+        for c in _new_rules(kb, [s], sig, as_monitor=True):
+            out.append(c)
+    return out
+
+
+def _slot(kb: ir.KB, sites: list[Site]) -> int:
+    """A priority just above the rule that fired at the first site with a winner."""
+    for s in sites:
+        if s.decision.status == "action" and s.decision.priority is not None:
+            return s.decision.priority + 1
+    prios = [r.priority for r in kb.by_kind("rule")]
+    return max(0, min(prios) - 1) if prios else 10
+
+
+def _covering(types: tuple[str, ...], params: list[ir.Param]):
+    """Argument tuples of a predicate that bind every operator parameter exactly once."""
+    options = []
+    for t in types:
+        options.append([ir.Var(p.var) for p in params if _compatible(t, p.type)] + [ir.Var("_")])
+    for args in product(*options):
+        named = [a.name for a in args if a.name != "_"]
+        if sorted(named) == sorted(p.var for p in params) and len(named) == len(set(named)):
+            yield tuple(args)
+
+
+def _new_rules(kb: ir.KB, sites: list[Site], sig: dict, as_monitor: bool = False) -> list[Candidate]:
+    out: list[Candidate] = []
+    preds = [(p, t) for p, t in sig.items() if p != "did" and not p.startswith("k_")]
+    ops = [o for o in kb.by_kind("operator") if isinstance(o, ir.Operator)]
+    seen_payloads: set[str] = set()
+    for s in sites[:1] if not as_monitor else sites:
+        prio = _slot(kb, [s])
+        for o in ops:
+            action = ir.Action(o.name, tuple(ir.Var(p.var) for p in o.params))
+            singles = [ir.AtomLit(ir.Atom(p, args)) for p, t in preds for args in _covering(t, list(o.params))] if o.params else [ir.AtomLit(ir.Atom(p, ())) for p, t in preds if not t]
+            guards: list[tuple] = [(l,) for l in singles]
+            if not as_monitor:
+                vt = {p.var: p.type for p in o.params}
+                for l in singles[:6]:
+                    for p, t in preds:
+                        for args in _fillings(t, vt, max_vars=1):
+                            if p == l.atom.pred:
+                                continue
+                            for neg in (True, False):
+                                guards.append((l, ir.AtomLit(ir.Atom(p, args), negated=neg)))
+            for g in guards:
+                body = ir.body_dsl(g)
+                tag = hashlib.sha256(f"{o.name}|{body}".encode()).hexdigest()[:6]
+                if as_monitor:
+                    name = f"auto_{o.name}_{tag}"
+                    payload = f"monitor {name} priority {prio} when {body} recover do {action.dsl()}."
+                    c = Candidate(3, "monitor", _diff("add_monitor", f"L5.monitor.{name}", "", payload, f"on {body} do {action.dsl()}"))
+                else:
+                    name = f"Syn{_camel(o.name)}{tag}"
+                    payload = f"rule {name} priority {prio} when {body} do {action.dsl()}."
+                    c = Candidate(4 if len(g) == 1 else 5, "rule", _diff("add_rule", f"L4.rule.{name}", "", payload, f"new rule {body} -> {action.dsl()}"))
+                if payload not in seen_payloads:
+                    seen_payloads.add(payload)
+                    out.append(c)
+    return out[:MAX_RULES]
+
+
+def _step_swaps(kb: ir.KB) -> list[Candidate]:
+    out = []
+    for t in kb.by_kind("task"):
+        if not isinstance(t, ir.Task):
+            continue
+        for i in range(len(t.steps) - 1):
+            steps = t.steps[:i] + (t.steps[i + 1], t.steps[i]) + t.steps[i + 2 :]
+            payload = "\n".join(s.dsl().strip() for s in steps)
+            out.append(Candidate(5, "steps", _diff("update_decomposition", t.key, "steps", payload, f"swap steps {t.steps[i].name} and {t.steps[i + 1].name} of {t.name}")))
+    return out

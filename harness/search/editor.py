@@ -1,0 +1,228 @@
+"""The search editor: one KBDiff per round from the verifier's failure evidence, no LLM.
+
+Each round it reads exactly two files of the sandbox, the deployed KB (``kb/active.kb``)
+and the failure points the loop wrote for it (``summaries/failure_points.jsonl``), and
+logs both reads. It never reads an earlier KB version, the ledger or any file outside the
+run directory. It re-decides the failure points with the current KB (``Engine.decide``
+with why-not), generates candidates (:mod:`.candidates`), and pre-screens them in order:
+a candidate is applied (pure, type-checked) and the failure states are decided again
+with it; a candidate that changes the action at no failure point is skipped without a
+rollout. Of the candidates that pass (at most ``quota`` of each kind, screening at most
+``kind_screen`` of each kind), the one of the lowest rank that changes the decision in the
+most failed episodes is proposed (ties: evidence order); the gate decides. Each rejection
+by the gate demotes that kind of edit by one rank until an edit is accepted. Screen
+results are cached per KB version, so a rejected proposal makes the next round cheap.
+
+Deterministic for a given seed: the seed only permutes candidates of equal rank and kind.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from pathlib import Path
+
+from kintsugi.checker import check
+from kintsugi.edits import apply, kb_sha, parse_diff
+from kintsugi.engine import Engine, State
+from kintsugi.errors import KintsugiError
+from kintsugi.syntax import kb_from_text
+
+from ..editors import Editor, EditorError, Round
+from ..evidence import FILE_NAME, FailurePoint, read_points
+from .candidates import Candidate, Site, generate
+
+MAX_SCREEN = 600
+
+
+class SearchEditor(Editor):
+    name = "search"
+
+    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40):
+        super().__init__()
+        if max_screen < 1 or max_sites < 1:
+            raise EditorError("search editor: max_screen and max_sites must be positive")
+        self.seed = seed
+        self.model = f"search:seed={seed}"
+        self.max_screen = max_screen
+        self.max_sites = max_sites
+        #: every file the editor read: {"round", "path", "bytes"}
+        self.access_log: list[dict] = []
+        #: one row per round: candidates generated, screened, skipped (no change), apply failures
+        self.stats: list[dict] = []
+        self.proposals: list[dict] = []
+        self.quota = quota
+        self.kind_screen = kind_screen
+        self._tried: set[tuple[str, str]] = set()
+        self._screen_cache: dict[tuple[str, str], list[int] | None] = {}
+        #: kinds of edit the gate rejected since the last acceptance (each rejection demotes the kind one rank)
+        self._penalty: dict[str, int] = {}
+        self._last_kind: str | None = None
+
+    # ---------------------------------------------------------------- file access (logged)
+    def _read(self, rnd: Round, path: Path) -> str:
+        path = Path(path).resolve()
+        root = rnd.sandbox.root.resolve()
+        if root not in path.parents:
+            raise EditorError(f"search editor: refusing to read {path} outside the run directory")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as e:
+            self.access_log.append({"round": rnd.number, "path": str(path), "bytes": None, "error": e.strerror})
+            raise EditorError(f"search editor: cannot read {path}: {e.strerror}") from None
+        self.access_log.append({"round": rnd.number, "path": str(path), "bytes": len(text)})
+        return text
+
+    def _log_access(self, rnd: Round) -> None:
+        try:
+            with open(rnd.sandbox.root / "editor_access.jsonl", "a", encoding="utf-8") as f:
+                for row in self.access_log:
+                    if row["round"] == rnd.number:
+                        f.write(json.dumps(row, sort_keys=True) + "\n")
+        except OSError:
+            pass
+
+    # ---------------------------------------------------------------- one round
+    def propose(self, rnd: Round) -> dict | None:
+        t0 = time.perf_counter()
+        kb = kb_from_text(self._read(rnd, rnd.sandbox.kb_path), "kb/active.kb")
+        points_path = rnd.sandbox.root / "summaries" / FILE_NAME
+        points = read_points(self._read(rnd, points_path)) if points_path.exists() else []
+        self._log_access(rnd)
+        if self._last_kind is not None:
+            if rnd.feedback.startswith("accepted"):
+                self._penalty.clear()
+            else:
+                self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + 1
+            self._last_kind = None
+        row = {"round": rnd.number, "points": len(points), "generated": 0, "screened": 0, "no_change": 0, "apply_failed": 0, "already_tried": 0}
+        self.stats.append(row)
+        if not points:
+            row["wall_s"] = round(time.perf_counter() - t0, 3)
+            return None
+        base = Engine(check(kb))
+        sites: list[Site] = []
+        states: list[State] = []
+        for p in _spread(points, self.max_sites):
+            st = State.of(p.facts, p.prev)
+            try:
+                d = base.decide(st, why_not=True)
+            except KintsugiError:
+                continue
+            sites.append(Site(p, d))
+            states.append(st)
+        before = [(s.decision.status, s.decision.action) for s in sites]
+        cands = self._order(generate(kb, sites))
+        row["generated"] = len(cands)
+        sha = kb_sha(kb)
+        passing: list[tuple[int, int, int, Candidate, list[int]]] = []
+        screened: dict[str, int] = {}
+        passed: dict[str, int] = {}
+        for idx, c in enumerate(cands):
+            if row["screened"] >= self.max_screen:
+                break
+            key = (sha, c.digest())
+            if key in self._tried:
+                row["already_tried"] += 1
+                continue
+            if passed.get(c.kind, 0) >= self.quota or screened.get(c.kind, 0) >= self.kind_screen:
+                continue
+            if key in self._screen_cache:
+                changed = self._screen_cache[key]
+            else:
+                row["screened"] += 1
+                screened[c.kind] = screened.get(c.kind, 0) + 1
+                changed = self.prescreen(kb, c, states, before)
+                self._screen_cache[key] = changed
+            if changed is None:
+                row["apply_failed"] += 1
+                self._tried.add(key)
+            elif not changed:
+                row["no_change"] += 1
+                self._tried.add(key)
+            else:
+                passed[c.kind] = passed.get(c.kind, 0) + 1
+                episodes = len({sites[i].point.episode_id for i in changed})
+                passing.append((c.rank + self._penalty.get(c.kind, 0), -episodes, idx, c, changed))
+        row["wall_s"] = round(time.perf_counter() - t0, 3)
+        if not passing:
+            return None
+        _rank, _neg, _idx, c, changed = min(passing, key=lambda t: t[:3])
+        self._last_kind = c.kind
+        self._tried.add((sha, c.digest()))
+        diff = dict(c.diff)
+        diff["evidence"] = sorted({sites[i].point.episode_id for i in changed})[:8]
+        diff["expected_effect"] = f"changes the action at {len(changed)} of {len(sites)} failure points ({-_neg} episodes)"
+        row.update(proposed=c.kind, rank=c.rank, changed_points=len(changed), changed_episodes=-_neg)
+        self.proposals.append(diff)
+        return diff
+
+    def prescreen(self, kb, cand: Candidate, states: list[State], before: list[tuple]) -> list[int] | None:
+        """Indices of the failure states where the candidate decides differently; None if it does not apply."""
+        try:
+            new, _audit = apply(kb, parse_diff(cand.diff))
+            engine = Engine(check(new))
+        except KintsugiError:
+            return None
+        changed = []
+        for i, st in enumerate(states):
+            try:
+                d = engine.decide(st, validate=False, trace=False)
+                now = (d.status, d.action)
+            except KintsugiError:
+                now = ("error", None)
+            if now != before[i]:
+                changed.append(i)
+        return changed
+
+    def _order(self, cands: list[Candidate]) -> list[Candidate]:
+        rng = random.Random(self.seed)
+        if self.seed == 0:
+            return cands
+        groups: dict[tuple[int, str], list[Candidate]] = {}
+        for c in cands:
+            groups.setdefault((c.rank, c.kind), []).append(c)
+        out: list[Candidate] = []
+        first: dict[tuple[int, str], int] = {}
+        for i, c in enumerate(cands):
+            first.setdefault((c.rank, c.kind), i)
+        for k in sorted(groups, key=lambda k: (k[0], first[k])):
+            g = groups[k]
+            rng.shuffle(g)
+            out += g
+        return out
+
+    def accounting(self) -> dict:
+        out = super().accounting()
+        out.update(seed=self.seed, rounds=self.stats, files_read=len(self.access_log))
+        return out
+
+
+def _spread(points: list[FailurePoint], n: int) -> list[FailurePoint]:
+    """At most n points, round-robin over episodes: each episode's last progress first, then its last step, ..."""
+    order = {"last_progress": 0, "last": 1, "invalid": 2, "monitor": 3}
+    by_ep: dict[str, list[FailurePoint]] = {}
+    for p in points:
+        by_ep.setdefault(p.episode_id, []).append(p)
+    queues = [sorted(v, key=lambda p: order[p.reason]) for v in by_ep.values()]
+    out: list[FailurePoint] = []
+    while len(out) < n and any(queues):
+        for q in queues:
+            if q and len(out) < n:
+                out.append(q.pop(0))
+    return out
+
+
+def parse_spec(arg: str) -> SearchEditor:
+    """``search`` or ``search:seed=N,max_screen=M,max_sites=K``."""
+    opts: dict[str, int] = {}
+    for part in filter(None, (p.strip() for p in arg.split(","))):
+        k, eq, v = part.partition("=")
+        if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen"):
+            raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N")
+        try:
+            opts[k] = int(v)
+        except ValueError:
+            raise EditorError(f"search editor option {k} must be an integer, got {v!r}") from None
+    return SearchEditor(opts.pop("seed", 0), **opts)

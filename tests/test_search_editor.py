@@ -1,0 +1,181 @@
+"""The search editor: determinism, no peeking (logged file access), and the pre-screen."""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from kintsugi.gate import load_kb
+from kintsugi.harness.editors import EditorError, make_editor
+from kintsugi.harness.evidence import FailurePoint, failure_points, read_points
+from kintsugi.verifier import Bank, Verifier
+from kintsugi.harness.loop import evolve
+from kintsugi.harness.search import SearchEditor
+from kintsugi.harness.search.candidates import Candidate, pattern_values
+from kintsugi.engine import Engine, State
+from kintsugi.checker import check
+from kintsugi import ir
+from kintsugi.syntax import format_kb
+
+ROOT = Path(__file__).resolve().parents[1]
+KITCHEN = ROOT / "kb/examples/kitchen.kb"
+FOCUS, PROTECT = "seed:0-5", "seed:6-11"
+
+
+def mutated(tmp_path: Path, drop_key: str = "L4.rule.OpenHere") -> Path:
+    """The kitchen KB without one rule, written where the editor's sandbox is not."""
+    kb = load_kb(KITCHEN)
+    bad = kb.replace_entries(tuple(e for e in kb.entries if e.key != drop_key))
+    path = tmp_path / "faulty" / "kitchen_faulty.kb"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(format_kb(bad), encoding="utf-8")
+    return path
+
+
+def run(tmp_path, start, editor, name="run", rounds=1, **kw):
+    return evolve("kitchen", start, editor, focus=FOCUS, protect=PROTECT, run_dir=tmp_path / name, rounds=rounds, smoke=1, out=open("/dev/null", "w"), **kw)
+
+
+def test_make_editor_search_spec():
+    ed = make_editor("search:seed=3,max_screen=50")
+    assert isinstance(ed, SearchEditor) and ed.seed == 3 and ed.max_screen == 50
+    assert make_editor("search").seed == 0
+    with pytest.raises(EditorError, match="seed=N"):
+        make_editor("search:temperature=1")
+    with pytest.raises(EditorError, match="integer"):
+        make_editor("search:seed=x")
+
+
+OPENED: list[str] = []
+WATCH = {"on": False}
+
+
+def _hook(event, args):
+    if WATCH["on"] and event == "open" and args and isinstance(args[0], (str, Path)):
+        OPENED.append(str(args[0]))
+
+
+def small_editor(seed=0):
+    return SearchEditor(seed, max_sites=8, quota=1, kind_screen=6)
+
+
+def watched(ed):
+    real = ed.propose
+
+    def propose(rnd):
+        WATCH["on"] = True
+        try:
+            return real(rnd)
+        finally:
+            WATCH["on"] = False
+
+    ed.propose = propose
+    return ed
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Two runs of the same seed on the same faulty KB, the file opens of the first watched."""
+    tmp = tmp_path_factory.mktemp("search")
+    start = mutated(tmp)
+    sys.addaudithook(_hook)
+    a = watched(small_editor())
+    run(tmp, start, a, "a")
+    b = small_editor()
+    run(tmp, start, b, "b")
+    return tmp, start, a, b
+
+
+def test_same_seed_same_proposals(runs):
+    tmp, _start, a, b = runs
+    assert a.proposals and a.proposals == b.proposals
+    assert [r.get("proposed") for r in a.stats] == [r.get("proposed") for r in b.stats]
+    # the ledger holds the same proposals in the same order: every proposal went through the gate
+    from kintsugi.ledger import Ledger
+
+    la = [p["diff"] for p in Ledger(tmp / "a/ledger.sqlite").proposals()]
+    lb = [p["diff"] for p in Ledger(tmp / "b/ledger.sqlite").proposals()]
+    assert la == lb and len(la) == len(a.proposals)
+
+
+def test_seed_permutes_candidates_of_equal_rank(runs):
+    from kintsugi.harness.search.candidates import Candidate as C
+
+    cands = [C(0, "threshold", {"i": i}) for i in range(6)] + [C(1, "priority", {"i": 9})]
+    e0, e5 = SearchEditor(0), SearchEditor(5)
+    assert e0._order(cands) == cands
+    again = SearchEditor(5)._order(cands)
+    assert [c.diff for c in e5._order(cands)] == [c.diff for c in again]
+    assert e5._order(cands)[-1].diff == {"i": 9}  # ranks are kept
+
+
+def test_no_peeking_file_access_is_logged(runs):
+    tmp, start, a, _b = runs
+    box = (tmp / "a").resolve()
+    allowed = {str(box / "kb/active.kb"), str(box / "summaries/failure_points.jsonl"), str(box / "editor_access.jsonl")}
+    logged = {r["path"] for r in a.access_log}
+    assert logged == {str(box / "kb/active.kb"), str(box / "summaries/failure_points.jsonl")}
+    # what the process really opened while the editor ran: only sandbox files (besides Python's own modules)
+    data = [p for p in OPENED if not p.startswith("<") and not p.endswith((".py", ".pyc", ".so", ".lark")) and "/lib/python" not in p and not p.startswith("/proc")]
+    assert data and set(data) <= allowed, sorted(set(data) - allowed)
+    for p in OPENED:
+        assert "ledger.sqlite" not in p
+        assert Path(p).name not in ("kitchen.kb", "kitchen_scaffold.kb", start.name)
+    # the log is also written into the run directory, one row per read
+    rows = [json.loads(l) for l in (box / "editor_access.jsonl").read_text().splitlines()]
+    assert {r["path"] for r in rows} == logged and all(r["bytes"] for r in rows)
+
+
+def test_editor_refuses_paths_outside_the_run_dir(tmp_path):
+    from kintsugi.harness.editors import Round
+    from kintsugi.harness.sandbox import Sandbox
+
+    ed = SearchEditor(0)
+    rnd = Round(1, Sandbox(tmp_path / "box"), "", lambda: "")
+    with pytest.raises(EditorError, match="outside the run directory"):
+        ed._read(rnd, KITCHEN)
+    assert ed.access_log == []
+
+
+def test_prescreen_skips_candidates_that_change_nothing(runs):
+    tmp, start, ed, _b = runs
+    kb = load_kb(start)
+    v = Verifier("kitchen", Bank("kitchen", FOCUS), Bank("kitchen", PROTECT))
+    v._evaluate(kb, v.focus)
+    points = failure_points(v.records[(format_kb(kb), FOCUS)])
+    # the editor's first round read the same evidence
+    assert len(points) == ed.stats[0]["points"]
+    base = Engine(check(kb))
+    states = [State.of(p.facts, p.prev) for p in points]
+    before = [(d.status, d.action) for d in (base.decide(s) for s in states)]
+    assert points and all(isinstance(p, FailurePoint) for p in points)
+    # a priority move that keeps every rule's relative order changes no decision
+    same = Candidate(1, "priority", {"op": "modify_priority", "layer": "L4", "key": "L4.rule.SearchUnvisited", "path": "priority", "payload": {"priority": 31}})
+    assert ed.prescreen(kb, same, states, before) == []
+    # a rule that opens the closed receptacle it stands at changes the failing decisions
+    opens = Candidate(4, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenAgain", "payload": "rule OpenAgain priority 96 when closed_here(R) do open(R)."})
+    assert ed.prescreen(kb, opens, states, before)
+    # a candidate that does not type-check is reported as such, not rolled out
+    broken = Candidate(4, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.Bad", "payload": "rule Bad priority 1 when nope(R) do open(R)."})
+    assert ed.prescreen(kb, broken, states, before) is None
+    # the round's statistics count what was skipped, and nothing skipped was proposed
+    row = ed.stats[0]
+    assert row["screened"] >= row["no_change"] + row["apply_failed"] + 1
+    assert row["no_change"] > 0
+    proposed = ed.proposals[0]
+    changed = ed.prescreen(kb, Candidate(0, "x", {k: v for k, v in proposed.items() if k not in ("evidence", "expected_effect")}), states, before)
+    assert changed
+
+
+def test_pattern_search_values_stay_in_bounds():
+    t = ir.Threshold("patience", value=6, lo=2, hi=20)
+    vals = pattern_values(t)
+    assert vals[:4] == [7, 5, 8, 4] and all(2 <= v <= 20 and v != 6 for v in vals)
+    assert len(vals) == len(set(vals)) and 2 in vals and 20 in vals
+
+
+def test_editor_stops_without_failures(tmp_path):
+    ed = small_editor()
+    res = run(tmp_path, KITCHEN, ed, "run", rounds=3)
+    assert res.rounds == [] and ed.proposals == []
