@@ -118,6 +118,7 @@ class FastPath:
         self.static: dict[tuple, Rel] = {}
         self._plans: dict[tuple, tuple] = {}
         self._facts: dict[tuple, tuple] = {}
+        self._prev: dict[tuple, tuple] = {}
         #: decide on change: a dynamic component's atoms, keyed by the input relations it reads
         self.memo: dict[tuple, Any] = {}
         self.memo_size = MEMO_SIZE
@@ -256,11 +257,19 @@ class Evaluation:
             if r is None:
                 r = rels[got[0]] = Rel()
             r.tuples.add(got[1])
+        pconv = fp._prev
+        if len(pconv) > 100_000:
+            pconv.clear()
         for f in state.prev:
-            key = ("prev:" + f[0], len(f) - 1)
-            args = tuple(state_value(v) for v in f[1:])
-            rels.setdefault(key, Rel()).tuples.add(args)
-            prev_all.add(((f[0], *args) if args else f[0],))
+            got = pconv.get(f)
+            if got is None:
+                args = tuple([state_value(v) for v in f[1:]])
+                got = pconv[f] = (("prev:" + f[0], len(f) - 1), args, ((f[0], *args) if args else f[0],))
+            r = rels.get(got[0])
+            if r is None:
+                r = rels[got[0]] = Rel()
+            r.tuples.add(got[1])
+            prev_all.add(got[2])
         self.rels[("prev", 1)] = Rel(prev_all)
         self._fs: dict[tuple, frozenset] = {}
 
@@ -426,10 +435,15 @@ class FastModel(Model):
         out = self._sig.get(key)
         if out is None:
             rel = self.ev.rel(key)
-            if arity == 0:
-                out = [clingo.Function(pred)] if rel.tuples else []
-            else:
-                out = sorted(clingo.Function(pred, [to_symbol(v) for v in t]) for t in rel.tuples)
+            out = rel.syms  # a memoised relation keeps its symbols from step to step
+            if out is None:
+                if arity == 0:
+                    out = [clingo.Function(pred)] if rel.tuples else []
+                else:
+                    rows = sorted(rel.tuples, key=lambda t: tuple([order_key(v) for v in t]))
+                    out = [clingo.Function(pred, [to_symbol(v) for v in t]) for t in rows]
+                if rel is not EMPTY:
+                    rel.syms = out
             self._sig[key] = out
         return out
 

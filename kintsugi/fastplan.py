@@ -525,11 +525,13 @@ def _matcher(items: list[tuple[int, ir.Term]], bound: set[str]) -> Callable[[tup
 class Rel:
     """A relation: a set of argument tuples and indexes on bound positions, built on demand."""
 
-    __slots__ = ("tuples", "_idx")
+    __slots__ = ("tuples", "_idx", "syms")
 
     def __init__(self, tuples: set | None = None) -> None:
         self.tuples: set = tuples if tuples is not None else set()
         self._idx: dict = {}
+        #: the atoms as clingo symbols in clingo's order, once asked for (FastModel)
+        self.syms: list | None = None
 
     def lookup(self, pos: tuple[int, ...], vals: tuple) -> list:
         idx = self._idx.get(pos)
