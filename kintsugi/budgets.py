@@ -45,8 +45,12 @@ class Budgets:
     grounding_s: float | None = 5.0
     grounding_mb: int | None = 1024
     episode_s: float | None = 900.0
+    #: extra seconds a backend waits past the episode budget before it kills the worker
+    kill_grace_s: float = 10.0
 
     def __post_init__(self) -> None:
+        if isinstance(self.kill_grace_s, bool) or not isinstance(self.kill_grace_s, (int, float)) or self.kill_grace_s < 0:
+            raise ValueError(f"kill_grace_s must be a non-negative number, got {self.kill_grace_s!r}")
         for name in ("grounding_s", "grounding_mb", "episode_s"):
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or v <= 0):
@@ -54,7 +58,7 @@ class Budgets:
 
     def kill_after(self) -> float | None:
         """Seconds after which a backend kills a worker whose episode has not come back."""
-        return None if self.episode_s is None else self.episode_s * 1.1 + 10.0
+        return None if self.episode_s is None else self.episode_s * 1.1 + self.kill_grace_s
 
 
 DEFAULT_BUDGETS = Budgets()
