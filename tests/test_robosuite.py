@@ -1,0 +1,258 @@
+"""Fast tests of the RoboSuite adapter (kintsugi.domains.robosuite) and its KB.
+
+The simulator tests need robosuite (MuJoCo); they are skipped without it. They share
+one module-scoped environment per task (robosuite's numba kernels compile on first use,
+10-25 s, paid once per test process). No rendering anywhere. Whole banks are a
+benchmark (benchmarks/robosuite), not a test.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from kintsugi.cli import main
+from kintsugi.domain import EpisodeSpec, PrimitiveCall
+from kintsugi.domains.robosuite import SINGLE_ARM, TASKS, observation as O, skills as S, tasks as T
+from kintsugi.domains.robosuite import domain as D
+from kintsugi.domains.robosuite.domain import RoboSuiteDomain
+from kintsugi.engine import Engine, State
+from kintsugi.errors import EXIT_DOMAIN_ERROR, DomainError
+from kintsugi.registry import get_domain
+
+ROOT = Path(__file__).resolve().parents[1]
+HAVE_ROBOSUITE = importlib.util.find_spec("robosuite") is not None
+needs_sim = pytest.mark.skipif(not HAVE_ROBOSUITE, reason="robosuite is not installed")
+
+
+@pytest.fixture(scope="module")
+def domain() -> RoboSuiteDomain:
+    return RoboSuiteDomain()
+
+
+@pytest.fixture(scope="module")
+def engine() -> Engine:
+    return Engine.from_file(ROOT / "kb" / "robosuite" / "robosuite.kb")
+
+
+def _quat_z(deg: float) -> list[float]:
+    """robosuite (x, y, z, w) quaternion of a rotation about z."""
+    h = math.radians(deg) / 2.0
+    return [0.0, 0.0, math.sin(h), math.cos(h)]
+
+
+def _hand_down(yaw: float = 0.0) -> list[float]:
+    """(x, y, z, w) of the hand pointing down with the given yaw: Rz(yaw) * Rx(180)."""
+    h = math.radians(yaw) / 2.0
+    return [math.cos(h), math.sin(h), 0.0, 0.0]
+
+
+def _obs(hand=(-0.1, 0.0, 1.0), cube=(0.02, 0.01, 0.82), cube_yaw=30.0, gap=0.08):
+    return {
+        "robot0_eef_pos": np.array(hand),
+        "robot0_eef_quat": np.array(_hand_down(0.0)),
+        "robot0_gripper_qpos": np.array([gap / 2, -gap / 2]),
+        "robot0_joint_pos": np.array([0, 0, 0, 0, 0, 0, math.radians(S.WRIST_ZERO)]),
+        "cube_pos": np.array(cube),
+        "cube_quat": np.array(_quat_z(cube_yaw)),
+        "gripper_to_cube_pos": np.array(cube) - np.array(hand),
+        "object-state": np.zeros(10),
+    }
+
+
+# --------------------------------------------------------------------------- registry, banks, errors
+
+
+def test_registry_finds_the_domain():
+    d = get_domain("robosuite")
+    assert d.name == "robosuite"
+    assert "single_arm" in d.banks()
+    assert d.default_kb() and d.default_kb().endswith("kb/robosuite/robosuite.kb")
+
+
+def test_bank_sizes_ids_and_task_spellings(domain):
+    specs = domain.episodes("single_arm", episodes=2)
+    assert len(specs) == 30 and len(SINGLE_ARM) == 15
+    assert specs[0].episode_id == "lift/train/0" and specs[0].horizon == 500 and specs[0].family == "lift"
+    assert len(domain.episodes("single_arm")) == 15 * T.DEFAULT_EPISODES
+    for name in ("PickPlaceCan", "pick_place_can", "pick-place-can"):
+        (spec,) = domain.episodes(name, episodes=1)
+        assert spec.family == "pick_place_can"
+    (one,) = domain.episodes("Lift@17")
+    assert one.seed == 17 and one.family == "lift"
+
+
+def test_train_and_heldout_seeds_are_disjoint(domain):
+    n = 300
+    train = {(s.family, s.seed) for s in domain.episodes("single_arm", split="train", episodes=n)}
+    held = {(s.family, s.seed) for s in domain.episodes("single_arm", split="heldout", episodes=n)}
+    assert not train & held
+    assert {s for _, s in train} == set(range(n))
+    assert {s for _, s in held} == set(range(T.HELDOUT_BASE, T.HELDOUT_BASE + n))
+
+
+@pytest.mark.parametrize("bank, opts", [("NoSuchTask", {}), ("Lift@x", {}), ("Lift@-3", {}), ("Lift@99999999999", {}), ("lift", {"split": "test"}), ("lift", {"episodes": 0})])
+def test_bad_banks_seeds_and_options_are_domain_errors(domain, bank, opts):
+    with pytest.raises(DomainError):
+        domain.episodes(bank, **opts)
+
+
+def test_bad_seed_in_a_spec_is_a_domain_error():
+    from kintsugi.domains.robosuite.env import RoboSuiteEnv
+
+    for seed in (None, -1, "3", 2**40):
+        with pytest.raises(DomainError):
+            RoboSuiteEnv(EpisodeSpec("robosuite", "lift", "x", 500, "lift", seed, {"task": "lift"}))
+    with pytest.raises(DomainError):
+        RoboSuiteEnv(EpisodeSpec("robosuite", "x", "x", 500, "nope", 0, {"task": "nope"}))
+
+
+def test_cli_exit_5_for_bad_task_and_bad_seed(capsys):
+    assert main(["run", "--domain", "robosuite", "--bank", "NoSuchTask", "--workers", "1", "--no-progress"]) == EXIT_DOMAIN_ERROR
+    assert "unknown robosuite bank" in capsys.readouterr().err
+    assert main(["run", "--domain", "robosuite", "--bank", "Lift@seven", "--workers", "1", "--no-progress"]) == EXIT_DOMAIN_ERROR
+    assert "bad seed" in capsys.readouterr().err
+
+
+def test_missing_robosuite_is_exit_5(monkeypatch, capsys):
+    real = importlib.util.find_spec
+    monkeypatch.setattr(D.importlib.util, "find_spec", lambda name, *a: None if name == "robosuite" else real(name, *a))
+    with pytest.raises(DomainError, match="robosuite is not installed"):
+        RoboSuiteDomain().episodes("lift", episodes=1)
+    assert main(["run", "--domain", "robosuite", "--bank", "lift", "--episodes", "1", "--workers", "1", "--no-progress"]) == EXIT_DOMAIN_ERROR
+    assert "pip install" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- S0 facts and skills
+
+
+def test_raw_facts_are_named_integers_of_the_contract(engine):
+    facts = O.raw_facts(_obs(), "lift")
+    assert facts[0] == ("task_name", "lift")
+    assert all(isinstance(v, (int, str)) and not isinstance(v, bool) for f in facts for v in f[1:])
+    table = {(f[0], f[1]) if f[0] in ("pos", "rel") else f[0]: f for f in facts if f[0] in ("pos", "rel", "opening")}
+    assert ("pos", "hand") in {(f[0], f[1]) for f in facts}
+    assert ("pos", "cube", "x", 20) in facts and ("pos", "cube", "z", 820) in facts
+    assert ("rel", "cube", "z", -180) in facts and ("opening", 80) in facts
+    assert ("yaw", "cube", 30) in facts and ("yaw", "hand", 0) in facts and ("tilt", "hand", 0) in facts
+    assert ("heading", "cube", 870, 500) in facts
+    assert table
+    engine.validate(State.of(facts, ()))  # every fact is a declared S0 raw fact of the right shape
+
+
+def test_s0_contract_declares_every_emitted_predicate():
+    text = (ROOT / "domains" / "robosuite" / "contract.kb").read_text()
+    arity = {"task_name": 1, "pos": 3, "yaw": 2, "tilt": 2, "heading": 3, "rel": 3, "opening": 1, "hinge": 1, "latch": 1, "wiped": 1, "contact": 1, "radius": 2, "flag": 2}
+    for name, n in arity.items():
+        line = next(l for l in text.splitlines() if l.startswith(f"raw {name}("))
+        assert line.split("(", 1)[1].split(")")[0].count(",") == n - 1, name
+    for prim, n in S.PRIMITIVES.items():
+        assert f"primitive {prim}" in text
+
+
+def test_entities_are_snake_case_objects_of_the_dict():
+    obs = {"robot0_eef_pos": 0, "cubeA_pos": 0, "cubeA_quat": 0, "SquareNut_pos": 0, "SquareNut_to_robot0_eef_pos": 0, "wipe_centroid": 0, "door_pos": 0}
+    assert O.entities(obs) == {"cube_a": ("cubeA_pos", "cubeA_quat"), "door": ("door_pos", None), "square_nut": ("SquareNut_pos", None), "wipe_centroid": ("wipe_centroid", None)}
+
+
+def test_quantization_makes_nearby_states_repeat():
+    a = O.raw_facts(_obs(hand=(-0.1001, 0.0002, 1.0004)), "lift")
+    b = O.raw_facts(_obs(hand=(-0.0998, -0.0003, 0.9996)), "lift")
+    assert [f for f in a if f[:2] == ("pos", "hand")] == [f for f in b if f[:2] == ("pos", "hand")]
+
+
+def test_nearest_yaw_respects_symmetry_and_the_wrist_range():
+    assert S.nearest_yaw(0.0, 100.0, 90) == 10.0
+    assert S.nearest_yaw(0.0, -170.0, 180) == 10.0
+    assert S.nearest_yaw(170.0, -170.0, 360) == 190.0
+    # 260 is beyond the wrist's reach (48 + 157): the turn goes the long way round instead
+    assert S.nearest_yaw(200.0, -100.0, 360) == -100.0
+
+
+def test_controller_composes_move_turn_and_grip():
+    ctl = S.Controller()
+    ctl.reset()
+    obs = _obs(hand=(0.0, 0.0, 1.0))
+    a = ctl.action((PrimitiveCall("move_to", (50, 0, 1000, 10)), PrimitiveCall("rotate_to_yaw", (20, 360)), PrimitiveCall("grip", (100,))), obs)
+    assert a.shape == (7,)
+    assert a[0] == pytest.approx(0.5) and a[1] == pytest.approx(0.0) and a[6] == 1.0
+    assert a[5] > 0  # turning toward +20 degrees about z
+    b = ctl.action((PrimitiveCall("hold", ()),), obs)
+    assert b[6] == 1.0 and not b[:3].any()  # the effort is latched
+    with pytest.raises(DomainError):
+        ctl.action((PrimitiveCall("fly", ()),), obs)
+    with pytest.raises(DomainError):
+        ctl.action((PrimitiveCall("move_to", (1, 2)),), obs)
+    assert S.Controller(has_gripper=False).action((PrimitiveCall("hold", ()),), obs).shape == (6,)
+
+
+def test_kb_first_decision_on_lift_is_a_hover_over_the_cube(engine):
+    d = engine.decide(State.of(O.raw_facts(_obs(), "lift"), ()))
+    assert d.status == "action" and d.action == "hover(cube)"
+    move = next(c for c in d.calls if c.name == "move_to")
+    assert move.args[:3] == (20, 10, 820 + 80)
+    turn = next(c for c in d.calls if c.name == "rotate_to_yaw")
+    assert turn.args == (30, 90)
+
+
+def test_every_task_of_the_bank_has_a_family(engine):
+    text = (ROOT / "kb" / "robosuite" / "tasks.kb").read_text()
+    for task in TASKS:
+        assert f"family_of({task}, " in text, task
+
+
+# --------------------------------------------------------------------------- the simulator
+
+
+@pytest.fixture(scope="module")
+def lift_env():
+    if not HAVE_ROBOSUITE:
+        pytest.skip("robosuite is not installed")
+    from kintsugi.domains.robosuite.env import raw_env
+
+    return raw_env("lift")
+
+
+@needs_sim
+def test_seeded_reset_is_deterministic(lift_env):
+    from kintsugi.domains.robosuite.env import seeded_reset
+
+    def roll(seed):
+        _env, obs = seeded_reset("lift", seed)
+        facts = [O.raw_facts(obs, "lift")]
+        ctl = S.Controller()
+        ctl.reset()
+        for _ in range(3):
+            obs, *_ = _env.step(ctl.action((PrimitiveCall("move_to", (0, 0, 900, 10)),), obs))
+            facts.append(O.raw_facts(obs, "lift"))
+        return facts
+
+    a = roll(3)
+    b = roll(4)
+    c = roll(3)
+    assert a == c
+    assert a[0] != b[0]  # another seed places the cube elsewhere
+
+
+@needs_sim
+def test_success_signal_is_the_environments_own(lift_env, domain):
+    (spec,) = domain.episodes("Lift@5")
+    env = domain.make_env(spec)
+    env.reset()
+    r = env.execute((PrimitiveCall("hold", ()),))
+    assert r.success is False and r.success == bool(env.env._check_success())
+    env.close()
+
+
+@needs_sim
+def test_lift_one_seed_is_solved_by_the_kb(lift_env, domain, engine):
+    from kintsugi.runner import run_episode
+
+    (spec,) = domain.episodes("lift", split="heldout", episodes=1)
+    rec = run_episode(engine, domain, spec, keep_log=False)
+    assert rec.error is None
+    assert rec.success and rec.steps < 150
