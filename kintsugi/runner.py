@@ -83,6 +83,8 @@ def run_episode(
             decision = call_guarded(engine, budgets, lambda: engine.decide(state, validate=step == 0, trace=False))
             engine_s += time.perf_counter() - t
             entry: dict[str, Any] = {"step": step, "status": decision.status}
+            if obs.text:
+                entry["observation"] = obs.text  # the text the decided state came from (reports, `kintsugi trace`)
             if save_states:
                 folder = Path(save_states) / spec.episode_id.replace("/", "_")
                 folder.mkdir(parents=True, exist_ok=True)

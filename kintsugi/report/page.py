@@ -222,14 +222,14 @@ def _episode_view(ep: dict, index: int) -> dict:
     steps = []
     nodes = _Interner()
     facts = _Facts()
+    last_feedback = None
     for s in ep.get("steps", []):
         if isinstance(s, dict):
             s = dict(s)
-            if "observation" not in s:
-                for k in ("obs", "observation_text", "text"):
-                    if isinstance(s.get(k), str):
-                        s["observation"] = s[k]
-                        break
+            if "observation" not in s and last_feedback:
+                # older run folders keep no observation text: the previous step's feedback is it
+                s["observation"] = last_feedback
+            last_feedback = s.get("feedback")
             if isinstance(s.get("trace"), dict):
                 s["trace"] = nodes.add(s["trace"])
             if isinstance(s.get("state"), dict):
