@@ -445,7 +445,7 @@ class Prover:
                 found = self.children(clause, sub, depth - 1)
                 if found is not None:
                     kids, height = found
-                    text = f"monitor {clause.key.rsplit('.', 1)[-1]} triggered" if sym.name == "k_trig" and clause.role == "trigger" else pretty(sym)
+                    text = _named(sym, clause) or pretty(sym)
                     node = ProofNode(text, clause.key, "derived", tuple(kids), str(clause.span) if clause.span.line else "")
                     self.proven[sym] = (height + 1, node)
                     del self.failed[sym]
@@ -528,6 +528,20 @@ def index_clauses(clauses: list[CClause]) -> dict[tuple[str, int], list[CClause]
         if c.logical:
             by_head.setdefault((c.head.pred, c.head.arity), []).append(name_anonymous(c))
     return by_head
+
+
+_KINDS = {"L4.rule.": "rule", "L5.recovery.": "recovery", "L5.monitor.": "monitor", "L7.task.": "task"}
+
+
+def _named(sym: clingo.Symbol, clause: CClause) -> str | None:
+    """Monitor triggers and proposals named by their KB entry, not by internal numbers."""
+    if sym.name == "k_trig" and clause.role == "trigger":
+        return f"monitor {clause.key.rsplit('.', 1)[-1]} triggered"
+    if sym.name == "k_fires" and clause.role == "fires" and len(sym.arguments) == 3:
+        for prefix, kind in _KINDS.items():
+            if clause.key.startswith(prefix):
+                return f"{kind} {clause.key[len(prefix):]} proposes {sym.arguments[1]}"
+    return None
 
 
 def _args_text(s: clingo.Symbol) -> str:

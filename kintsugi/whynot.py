@@ -442,6 +442,10 @@ def render_decision(d) -> str:
         out.append("why not (higher-priority candidates that did not fire):" if d.status == "action" else "why not:")
         for w in d.why_not:
             out.extend(render_why_not(w))
+        absent = [f for w in d.why_not for f in w.failures if f.kind == "absent" and not f.key.startswith("S0.")]
+        missing = next((f.literal for f in sorted(absent, key=lambda f: not f.key.startswith("L1."))), None)
+        if missing:
+            out.append(f"  (why an atom is missing: --explain '{missing}')")
     also = [f for f in d.fired if d.status == "action" and (f[0], f[1]) != (d.rule_key, d.action)]
     if also:
         out.append("")

@@ -52,7 +52,10 @@ INTERNAL = [
     (re.compile(r"task (\w+)(\(.*\))? is done\Z"), "tdone"),
     (re.compile(r"step (\w+) of task (\w+)(\(.*\))? is done\Z"), "sdone"),
     (re.compile(r"candidate #(\d+) proposes (.*)\Z"), "fires"),
+    (re.compile(r"(rule|recovery|monitor|task) (\w+) proposes (.*)\Z"), "fires_named"),
 ]
+
+_KEY_PREFIX = {"rule": "L4.rule.", "recovery": "L5.recovery.", "monitor": "L5.monitor.", "task": "L7.task."}
 
 
 def _args_text(args: tuple) -> str:
@@ -77,6 +80,9 @@ def internal_holds(kind: str, m: re.Match, model, checked, engine_candidates, fi
     if kind == "fires":
         cand = engine_candidates[int(m.group(1))]
         return any(k == cand.key and a == m.group(2) for k, a, _p in fired)
+    if kind == "fires_named":
+        key = _KEY_PREFIX[m.group(1)] + m.group(2)
+        return any(k == key and a == m.group(3) for k, a, _p in fired)
     if kind == "sdone":
         step, task, args = m.group(1), m.group(2), m.group(3) or ""
         return any(_args_text(inst) == args and step in sd for inst, (_d, _c, sd) in model.tasks.get(task, {}).items())
