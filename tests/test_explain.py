@@ -175,3 +175,16 @@ def test_solve_json_has_the_next_state_fields(capsys):
     out = json.loads(capsys.readouterr().out)
     assert ["did", ["go", "cabinet_2"]] in out["fields"] or any(f[0] == "did" for f in out["fields"])
     assert "why_not" in out and "trace" in out  # the decision's own keys are unchanged
+
+
+def test_explanations_are_byte_identical_whatever_the_hash_seed():
+    import os
+    import subprocess
+    import sys
+
+    outs = set()
+    for seed in ("0", "7"):
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        run = lambda *a: subprocess.run([sys.executable, "-m", "kintsugi.cli", "solve", *a], env=env, capture_output=True, text=True, cwd=ROOT).stdout  # noqa: E731
+        outs.add(run(str(KITCHEN), "--state", str(START), "--why-not") + run(str(KITCHEN), "--state", str(START), "--explain", "ready(O)"))
+    assert len(outs) == 1 and "why not" in outs.pop()
