@@ -132,8 +132,39 @@ class Scripted:
         for _ in range(30):
             yield [move([h[0], h[1], h[2] + 120]), grip(-100)]
 
+    def latch(self) -> float:
+        v = self.obs["handle_qpos"]
+        return math.degrees(float(np.ravel(v)[0]))
+
+    def door(self) -> Policy:
+        # the lever sticks out of the door toward the robot (-x), 10 cm proud of the panel
+        # (+y); it turns down about an axis along y, and the door opens toward +y
+        turn = [PrimitiveCall("rotate_to_yaw", (0, 180))]
+        grip_at = lambda: self.pos("handle") + [30, 0, 0]  # noqa: E731
+        for _ in range(80):  # over the lever, fingers either side of the bar
+            g = grip_at()
+            if np.linalg.norm(self.hand() - (g + [0, 0, 60])) < 8:
+                break
+            yield [move(g + [0, 0, 60]), *turn, grip(-100)]
+        for _ in range(40):  # down around the bar
+            g = grip_at()
+            if abs(self.hand()[2] - g[2]) < 6:
+                break
+            yield [move(g), *turn, grip(-100)]
+        for _ in range(10):
+            yield [move(grip_at()), grip(100)]
+        for _ in range(80):  # turn the lever down (unlatch)
+            if self.latch() > 85:
+                break
+            h = self.hand()
+            yield [move(h + [60, 0, -60], 5), grip(100)]
+        while True:  # pull the door open, keeping the lever down
+            yield [PrimitiveCall("push_along", (-150, 1000, -150, 100)), grip(100)]
+
     def policy(self) -> Policy:
         t = self.task
+        if t == "door":
+            yield from self.door()
         if t == "lift":
             yield from self.pick_place("cube", lambda: self.pos("cube") * [1, 1, 0] + [0, 0, 900], 900, 0)
         elif t == "stack":
