@@ -34,6 +34,7 @@ engine grounds that state with clingo instead.
 from __future__ import annotations
 
 import sys
+import weakref
 from typing import Any
 
 import clingo
@@ -49,6 +50,7 @@ __all__ = ["FastPath", "FastModel", "Evaluation", "Unsupported", "Text", "SUP", 
 SPECIAL = ("k_best", "k_win")
 COMPILE = True  # clause bodies as generated Python functions (kintsugi.fastcode)
 MEMO_SIZE = 20_000  # memoised components (all cleared when full: bounded memory)
+MEMO_INPUTS = 256  # a component is memoised only when its input relations hold at most this many tuples
 
 
 def _func(t: tuple) -> tuple | None:
@@ -296,27 +298,34 @@ class Evaluation:
         if key not in fp.clauses:
             return EMPTY
         mkey = self._memo_key(key)
-        hit = fp.memo.get(mkey)
+        hit = fp.memo.get(mkey) if mkey is not None else None
         if hit is not None:
             self.rels.update(hit)
             return self.rels[key]
         self._compute(key, self.rels)
-        members = fp.plan_of(key)[0]
-        self._remember(mkey, {m: self.rels[m] for m in members})
+        if mkey is not None:
+            members = fp.plan_of(key)[0]
+            self._remember(mkey, {m: self.rels[m] for m in members})
         return self.rels[key]
 
-    def _memo_key(self, node: tuple) -> tuple:
+    def _memo_key(self, node: tuple) -> tuple | None:
+        """The node and the contents of the input relations it reads, or None when they
+        hold more than ``MEMO_INPUTS`` tuples (large states rarely repeat; not memoised)."""
         fs = self._fs
         parts = []
+        size = 0
         for k in self.fp.inputs_of.get(node, ()):
             f = fs.get(k)
             if f is None:
                 r = self.rels.get(k)
                 f = fs[k] = frozenset(r.tuples) if r is not None else frozenset()
+            size += len(f)
             parts.append(f)
-        return (node, *parts)
+        return (node, *parts) if size <= MEMO_INPUTS else None
 
-    def _remember(self, mkey: tuple, value) -> None:
+    def _remember(self, mkey: tuple | None, value) -> None:
+        if mkey is None:
+            return
         memo = self.fp.memo
         if len(memo) >= self.fp.memo_size:
             memo.clear()
@@ -348,7 +357,7 @@ class Evaluation:
         got = self.cands.get(index)
         if got is None:
             mkey = self._memo_key((CAND, index))
-            got = self.fp.memo.get(mkey)
+            got = self.fp.memo.get(mkey) if mkey is not None else None
             if got is None:
                 got = set()
                 for c in self.fp.cand_clauses.get(index, []):
@@ -406,7 +415,7 @@ class _SymbolicAtoms:
     """The part of ``clingo.SymbolicAtoms`` a model reader uses, over the fast path's atoms."""
 
     def __init__(self, model: "FastModel") -> None:
-        self._m = model
+        self._m = weakref.proxy(model)  # no reference cycle: a model is freed when dropped
 
     def by_signature(self, name: str, arity: int, positive: bool = True):
         return [_Atom(s) for s in self._m._by_signature(name, arity)] if positive else []
