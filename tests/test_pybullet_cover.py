@@ -166,3 +166,23 @@ def test_missing_pybullet_is_a_domain_error(monkeypatch):
     with pytest.raises(DomainError) as e:
         sim.pybullet_modules()
     assert e.value.exit_code == EXIT_DOMAIN_ERROR and "pip install" in str(e.value)
+
+
+def test_an_episode_does_not_depend_on_earlier_ones(domain, engine):
+    from kintsugi.engine import State
+
+    specs = domain.episodes("seed:0", episodes=3)
+
+    def rollout(spec, n=25):
+        env = domain.make_env(spec)
+        obs, prev, states = env.reset(), (), [env.state]
+        for _ in range(n):
+            d = engine.decide(State.of(obs.facts, prev), trace=False)
+            r = env.execute(d.calls)
+            prev, obs = d.fields, r.observation
+            states.append(env.state)
+        return states
+
+    first = rollout(specs[2])
+    rollout(specs[0])
+    assert rollout(specs[2]) == first
