@@ -61,7 +61,7 @@ def value_text(sym: clingo.Symbol | None) -> str:
     return "?" if sym is None else str(sym)
 
 
-def term_with_values(t: ir.Term, sub: Sub, thresholds: dict[str, int], top: bool = True) -> str:
+def term_with_values(t: ir.Term, sub: Sub, thresholds: dict[str, int], top: bool = True, model: Model | None = None) -> str:
     """A term with its variables and thresholds replaced by their values.
 
     A threshold alone shows its name (``patience (6)``); an expression shows the
@@ -73,7 +73,7 @@ def term_with_values(t: ir.Term, sub: Sub, thresholds: dict[str, int], top: bool
     if isinstance(t, (ir.Const, ir.Int, ir.Str)):
         return t.dsl()
     if isinstance(t, ir.Aggregate):
-        v = _aggregate(_thr_term(t, thresholds), _MODEL[0], sub) if _MODEL else None  # type: ignore[arg-type]
+        v = _aggregate(_thr_term(t, thresholds), model, sub) if model is not None else None  # type: ignore[arg-type]
         return f"{t.dsl()} (= {value_text(v)})"
     if isinstance(t, ir.Func):
         return f"{t.name}({', '.join(term_with_values(a, sub, thresholds, False) for a in t.args)})"
@@ -89,9 +89,6 @@ def term_with_values(t: ir.Term, sub: Sub, thresholds: dict[str, int], top: bool
     return f"({text} = {value_text(v)})" if v is not None else f"({text})"
 
 
-_MODEL: list = []  # the model whose aggregates term_with_values evaluates (set per walk)
-
-
 def _thr_term(t: ir.Term, thresholds: dict[str, int]) -> ir.Term:
     return ir.substitute(t, {("const", n): ir.Int(v) for n, v in thresholds.items()})
 
@@ -102,11 +99,11 @@ def atom_with_values(a: ir.Atom, sub: Sub, thresholds: dict[str, int]) -> str:
     return f"{a.pred}({', '.join(term_with_values(x, sub, thresholds, False) for x in a.args)})"
 
 
-def lit_with_values(l: ir.Literal, sub: Sub, thresholds: dict[str, int]) -> str:
+def lit_with_values(l: ir.Literal, sub: Sub, thresholds: dict[str, int], model: Model | None = None) -> str:
     if isinstance(l, ir.AtomLit):
         return ("not " if l.negated else "") + ("prev " if l.prev else "") + atom_with_values(l.atom, sub, thresholds)
     if isinstance(l, ir.Cmp):
-        return f"{term_with_values(l.left, sub, thresholds)} {l.op} {term_with_values(l.right, sub, thresholds)}"
+        return f"{term_with_values(l.left, sub, thresholds, True, model)} {l.op} {term_with_values(l.right, sub, thresholds, True, model)}"
     return l.dsl()
 
 
@@ -131,7 +128,6 @@ def walk(parts: list[Part], model: Model, thresholds: dict[str, int], seed: Sub 
 
     ``at_failure`` (optional) receives ``(part, bindings)`` for each reported failure: the
     bindings that reached the failing literal (the drill-down recurses on them)."""
-    _MODEL[:] = [model]
     frontier = [Binding(tuple(sorted((seed or {}).items())))]
     bound: set[str] = set(seed or {})
     lost: set[str] = set()  # variables whose binding literal failed
@@ -251,7 +247,7 @@ def _failure(p: Part, frontier: list[Binding], model: Model, thresholds: dict[st
         elif isinstance(l, ir.AtomLit):
             d = f"{lit_with_values(ir.AtomLit(l.atom, False, l.prev), sub, thresholds)} holds"
         else:
-            d = f"{lit_with_values(l, sub, thresholds)} fails"
+            d = f"{lit_with_values(l, sub, thresholds, model)} fails"
         if (ctx, d) not in rows:
             rows.append((ctx, d))
     # the context atoms every binding shares are said once, before the ones that differ
@@ -388,10 +384,6 @@ class Explainer:
             return [Failure("task step", f"step {step} of task {task}", t.key, self.step_state(task, step), "gate")]
         fails, _ = walk(self.pre_parts(cand.action, set()), self.model, self.thr)
         return fails
-
-
-def _vars_lit(l: ir.Literal) -> set[str]:
-    return _vars(l)
 
 
 def why_not(engine: "Engine", model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:

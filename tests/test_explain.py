@@ -188,3 +188,14 @@ def test_explanations_are_byte_identical_whatever_the_hash_seed():
         run = lambda *a: subprocess.run([sys.executable, "-m", "kintsugi.cli", "solve", *a], env=env, capture_output=True, text=True, cwd=ROOT).stdout  # noqa: E731
         outs.add(run(str(KITCHEN), "--state", str(START), "--why-not") + run(str(KITCHEN), "--state", str(START), "--explain", "ready(O)"))
     assert len(outs) == 1 and "why not" in outs.pop()
+
+
+def test_aggregates_and_assignments_show_their_values():
+    from kintsugi.syntax import kb_from_text
+
+    base = 'raw item(int).\nprimitive p(str).\nskill S = p("x").\noperator go skill S.\nthreshold most = 2 in [0, 9].\nrule Any priority 1 do go.\n'
+    state = State.of([("item", 1), ("item", 2), ("item", 3)])
+    e = Engine(kb_from_text(base + "rule Few priority 5 when N = count { X : item(X) }, N <= most do go.\n", "a.kb"))
+    assert _wn(e.decide(state, why_not=True), "Few").failures[0].text == "3 <= most (2) fails"
+    e = Engine(kb_from_text(base + "rule Few priority 5 when count { X : item(X) } <= most do go.\n", "b.kb"))
+    assert _wn(e.decide(state, why_not=True), "Few").failures[0].text == "count{X : item(X)} (= 3) <= most (2) fails"
