@@ -84,3 +84,23 @@ def test_trace_picks_by_number_and_part_and_reports_unknown(run_dir, capsys):
     assert main(["trace", str(out), "nope"]) == 5
     assert "no traced episode" in capsys.readouterr().err
     assert main(["trace", str(out.parent / "missing")]) == 5
+
+
+@pytest.mark.slow
+def test_trace_of_a_metaworld_heldout_failure_fits_80_columns(tmp_path, capsys, monkeypatch):
+    """disassemble-v3, held-out seed 10001: the KB fails it (benchmarks/RESULTS.md); its trace
+    must read in an 80-column terminal. About 30 s."""
+    pytest.importorskip("metaworld")
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    out = tmp_path / "run"
+    assert main(["run", "--domain", "metaworld", "--bank", "disassemble-v3", "--split", "heldout", "--episodes", "2", "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+    capsys.readouterr()
+    failed = _lines(out / "failed_traces.jsonl")
+    assert [r["episode_id"] for r in failed] == ["disassemble-v3/heldout/10001"]
+    assert main(["trace", str(out), "10001"]) == 0
+    text = capsys.readouterr().out
+    assert "FAILED after 500" in text and "why not, at step 499" in text and "repeated to step" in text
+    assert max(len(l) for l in text.splitlines()) <= 80
+    assert main(["trace", str(out), "10001", "--step", "45"]) == 0
+    step = capsys.readouterr().out
+    assert "proof:" in step and max(len(l) for l in step.splitlines()) <= 80
