@@ -114,7 +114,7 @@ def show_episode(rec: dict, width: int, *, step: int | None = None, proofs: bool
     head = f"episode {rec['episode_id']}"
     if rec.get("family"):
         head += f"  (family {rec['family']})"
-    out = _wrap(f"{head}: {result} after {len(steps)} step(s)", width, "", "  ")
+    out = _wrap(f"{head}: {result}, {len(steps)} step(s)", width, "", "  ")
     if rec.get("error"):
         out += _wrap(f"error: {rec['error']}", width, "", "       ")
     out.append("=" * min(width, 80))

@@ -99,7 +99,7 @@ def test_trace_of_a_metaworld_heldout_failure_fits_80_columns(tmp_path, capsys, 
     assert [r["episode_id"] for r in failed] == ["disassemble-v3/heldout/10001"]
     assert main(["trace", str(out), "10001"]) == 0
     text = capsys.readouterr().out
-    assert "FAILED after 500" in text and "why not, at step 499" in text and "repeated to step" in text
+    assert "FAILED, 500 step(s)" in text and "why not, at step 499" in text and "repeated to step" in text
     assert max(len(l) for l in text.splitlines()) <= 80
     assert main(["trace", str(out), "10001", "--step", "45"]) == 0
     step = capsys.readouterr().out
