@@ -140,24 +140,19 @@ class Scripted:
         # the lever sticks out of the door toward the robot (-x), 10 cm proud of the panel
         # (+y); it turns down about an axis along y, and the door opens toward +y
         turn = [PrimitiveCall("rotate_to_yaw", (0, 180))]
-        grip_at = lambda: self.pos("handle") + [30, 0, 0]  # noqa: E731
-        for _ in range(80):  # over the lever, fingers either side of the bar
-            g = grip_at()
-            if np.linalg.norm(self.hand() - (g + [0, 0, 60])) < 8:
+        for _ in range(80):  # over the lever's end
+            h = self.pos("handle")
+            if np.linalg.norm(self.hand()[:2] - h[:2]) < 25 and abs(self.hand()[2] - h[2] - 50) < 15:
                 break
-            yield [move(g + [0, 0, 60]), *turn, grip(-100)]
-        for _ in range(40):  # down around the bar
-            g = grip_at()
-            if abs(self.hand()[2] - g[2]) < 6:
+            yield [move(h + [0, 0, 50]), *turn, grip(100)]
+        for _ in range(80):  # press it down a quarter turn with the closed fingers (unlatch)
+            if self.latch() > 80:
                 break
-            yield [move(g), *turn, grip(-100)]
-        for _ in range(10):
-            yield [move(grip_at()), grip(100)]
-        for _ in range(80):  # turn the lever down (unlatch)
-            if self.latch() > 85:
-                break
-            h = self.hand()
-            yield [move(h + [60, 0, -60], 5), grip(100)]
+            yield [move(self.pos("handle") + [0, 0, -30]), *turn, grip(100)]
+        for _ in range(10):  # open, either side of the lowered lever
+            yield [move(self.pos("handle") + [0, 0, 0]), *turn, grip(-100)]
+        for _ in range(12):
+            yield [move(self.pos("handle")), *turn, grip(100)]
         while True:  # pull the door open, keeping the lever down
             yield [PrimitiveCall("push_along", (-150, 1000, -150, 100)), grip(100)]
 
