@@ -28,7 +28,7 @@ PEG = {"square_nut": (230.0, 100.0), "round_nut": (230.0, -100.0)}
 #: centres of the four target bins (mm), after PickPlace's layout (bin2 at (100, 280), 390 x 490)
 BIN = {"milk": (-46.0, 96.0), "bread": (198.0, 96.0), "cereal": (-46.0, 402.0), "can": (198.0, 402.0)}
 #: where the scripted policy puts each object: inside its bin, on the side nearest the robot
-DROP = {"milk": (-46.0, 90.0), "bread": (140.0, 90.0), "cereal": (-46.0, 335.0), "can": (140.0, 335.0)}
+DROP = {"milk": (-46.0, 90.0, 885.0), "bread": (140.0, 90.0, 845.0), "cereal": (-46.0, 400.0, 897.0), "can": (140.0, 335.0, 860.0)}
 #: the heading a held object is turned to while carried (its handle toward the robot), or None
 CARRY_HEADING = {"square_nut": 180.0, "round_nut": 180.0}
 #: grasp: (offset along the object's x axis mm, z offset mm, yaw offset deg, yaw symmetry)
@@ -38,9 +38,9 @@ GRASP = {
     "square_nut": (54, 0, 0, 180),
     "round_nut": (60, 0, 0, 180),
     "can": (0, 0, 0, 0),
-    "milk": (0, 10, 0, 90),
-    "bread": (0, 0, 0, 90),
-    "cereal": (0, 10, 0, 180),
+    "milk": (0, 45, 0, 90),
+    "bread": (0, 15, 0, 90),
+    "cereal": (0, 60, 0, 180),
 }
 
 
@@ -171,7 +171,7 @@ class Scripted:
         elif t.startswith("pick_place"):
             for name in ("milk", "bread", "cereal", "can"):
                 if name in entities(self.obs):
-                    yield from self.pick_place(name, lambda n=name: np.array([*DROP[n], 880.0]), 1000, 0)
+                    yield from self.pick_place(name, lambda n=name: np.array(DROP[n]), 1000, 0)
         while True:
             yield [PrimitiveCall("hold", ())]
 

@@ -5,6 +5,8 @@ Banks
 ``single_arm``
     The 15 single-arm tasks (Lift, Stack, Door, Wipe, ToolHang, the four NutAssembly and
     the six PickPlace variants), ``episodes`` per task (default 5).
+``core``
+    Lift, Stack, Door, NutAssemblySquare and PickPlaceCan (a small bank for ablations).
 ``<task>``
     One task: ``Lift``, ``lift``, ``PickPlaceCan``, ``pick_place_can``, ...
 ``<task>@<seed>``
@@ -48,6 +50,7 @@ class RoboSuiteDomain(Domain):
     def banks(self) -> Mapping[str, str]:
         return {
             "single_arm": f"the 15 single-arm tasks x episodes per task (default {DEFAULT_EPISODES})",
+            "core": "Lift, Stack, Door, NutAssemblySquare, PickPlaceCan x episodes per task (for ablations)",
             "<task>": "one task, e.g. Lift or pick_place_can (" + ", ".join(TASKS) + ")",
             "<task>@<seed>": "one episode of a task with that seed, e.g. Lift@7",
         }

@@ -36,7 +36,9 @@ TASKS = {
     "pick_place_milk": "PickPlaceMilk",
 }
 SINGLE_ARM = tuple(TASKS)
-BENCHMARKS = {"single_arm": SINGLE_ARM}
+#: a small bank for ablations and quick checks: one task per schema the KB has solved
+CORE = ("lift", "stack", "door", "nut_assembly_square", "pick_place_can")
+BENCHMARKS = {"single_arm": SINGLE_ARM, "core": CORE}
 
 #: the project's fixed settings (the paper names none of them)
 ROBOT = "Panda"
