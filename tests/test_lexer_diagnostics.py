@@ -24,6 +24,8 @@ def test_lexer_is_registered():
 
 @pytest.mark.parametrize("path", KB_FILES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_every_token_of_every_kb_has_a_class(path):
+    if not path.is_file():
+        pytest.skip(f"{path} went away since collection")
     for ttype, value in KintsugiLexer().get_tokens(path.read_text(encoding="utf-8")):
         assert ttype is not Error and not (ttype is Text and value.strip()), (ttype, value)
 

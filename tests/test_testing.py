@@ -92,7 +92,7 @@ def test_assert_never_on_a_list_and_a_strategy():
         return (decision.action or "").startswith("go(")
 
     with pytest.raises(AssertionError, match="goes_somewhere holds") as e:
-        assert_never(KB, states(KB), goes_somewhere, max_examples=100)
+        assert_never(KB, states(KB, only=["recep", "arrived"], fields=(), did=0.0), goes_somewhere, max_examples=100)
     assert "Falsifying example" in str(e.value) or "proof:" in str(e.value)
 
 

@@ -210,8 +210,8 @@ def kbs(*, only_valid: bool = True) -> st.SearchStrategy[GeneratedKB]:
     """Small random KBs (every layer's constructs: fields, recursive and stratified predicates,
     aggregates, operators, tied priorities, monitors, recovery rules, task schemas).
 
-    With ``only_valid`` (the default) every KB passes the checker; without it about one in
-    ten does not (the checker's diagnostics are then what is under test)."""
+    With ``only_valid`` (the default) every KB passes the checker; without it the few the
+    checker rejects are drawn too (its diagnostics are then what is under test)."""
     return _kbs(only_valid)
 
 
