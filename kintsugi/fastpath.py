@@ -311,17 +311,19 @@ class Evaluation:
     def _memo_key(self, node: tuple) -> tuple | None:
         """The node and the contents of the input relations it reads, or None when they
         hold more than ``MEMO_INPUTS`` tuples (large states rarely repeat; not memoised)."""
+        keys = self.fp.inputs_of.get(node, ())
+        rels = self.rels
+        if sum(len(rels[k].tuples) for k in keys if k in rels) > MEMO_INPUTS:
+            return None
         fs = self._fs
         parts = []
-        size = 0
-        for k in self.fp.inputs_of.get(node, ()):
+        for k in keys:
             f = fs.get(k)
             if f is None:
-                r = self.rels.get(k)
+                r = rels.get(k)
                 f = fs[k] = frozenset(r.tuples) if r is not None else frozenset()
-            size += len(f)
             parts.append(f)
-        return (node, *parts) if size <= MEMO_INPUTS else None
+        return (node, *parts)
 
     def _remember(self, mkey: tuple | None, value) -> None:
         if mkey is None:

@@ -110,10 +110,20 @@ def _arith(op: str, x: Any, y: Any) -> Any:
 # ------------------------------------------------------------------ values <-> clingo
 
 
+_STRS: dict[str, Any] = {}
+
+
 def state_value(v: Any) -> Any:
     """A state-fact argument as the engine renders it (``value_to_asp``), as a value."""
     if type(v) is int:
         return _int(v)
+    if type(v) is str:
+        got = _STRS.get(v)
+        if got is None:
+            if len(_STRS) > 100_000:
+                _STRS.clear()
+            got = _STRS[v] = v if IDENT_RE.match(v) and not v.startswith("k_") else Text(v)
+        return got
     if isinstance(v, str):
         return v if IDENT_RE.match(v) and not v.startswith("k_") else Text(v)
     if isinstance(v, tuple) and v and isinstance(v[0], str) and IDENT_RE.match(v[0]):

@@ -4,7 +4,8 @@
     python benchmarks/engine/bench.py --quick    # a smaller grid
     python benchmarks/engine/bench.py --stages   # per-stage breakdown at R=100/F=500 only
 
-For every cell, over distinct states (no decision-cache hits), interleaved state by
+Times are thread CPU time unless ``--clock wall`` (the machine is shared: wall time then
+counts the time other processes hold the cores). For every cell, over distinct states (no decision-cache hits), interleaved state by
 state: p50/p95 ms per decision of the engine (fast path), of the same engine grounding
 every state with clingo (``Engine(fast=False)``), of a first-match pure-Python
 interpreter (``firstmatch.py``: rules in priority order, no proof) and of
@@ -38,6 +39,11 @@ from kintsugi.reference import ReferenceInterpreter  # noqa: E402
 from kintsugi.syntax import kb_from_text  # noqa: E402
 
 
+#: the clock of every timing: thread CPU time by default (the machine is shared, and CPU time
+#: does not count the time other processes hold the cores), wall time with --clock wall
+clock = time.thread_time
+
+
 def rss_mb() -> float:
     with open("/proc/self/status") as f:
         for line in f:
@@ -64,24 +70,24 @@ def cell(rules: int, facts: int, n: int) -> dict:
     times: dict[str, list[float]] = {"eng": [], "fresh": [], "first": [], "ref": []}
     agree = 0
     for s in states[1:]:
-        t = time.perf_counter()
+        t = clock()
         d = engine.decide(s)
-        times["eng"].append((time.perf_counter() - t) * 1000)
-        t = time.perf_counter()
+        times["eng"].append((clock() - t) * 1000)
+        t = clock()
         f = fresh.decide(s)
-        times["fresh"].append((time.perf_counter() - t) * 1000)
-        t = time.perf_counter()
+        times["fresh"].append((clock() - t) * 1000)
+        t = clock()
         m = first.decide(s.facts)
-        times["first"].append((time.perf_counter() - t) * 1000)
-        t = time.perf_counter()
+        times["first"].append((clock() - t) * 1000)
+        t = clock()
         r = ref.decide(s)
-        times["ref"].append((time.perf_counter() - t) * 1000)
+        times["ref"].append((clock() - t) * 1000)
         fm = m or (None, None)
         agree += int(r.action == d.action == f.action == fm[1] and r.rule_key == d.rule_key == f.rule_key == fm[0] and d.to_dict() == f.to_dict())
-    t = time.perf_counter()
+    t = clock()
     for _ in range(200):
         engine.decide(states[1])
-    hit_us = (time.perf_counter() - t) / 200 * 1e6
+    hit_us = (clock() - t) / 200 * 1e6
     out = {"R": rules, "F": facts, "hit_us": hit_us, "agree": f"{agree}/{len(states) - 1}", "rss": rss_mb()}
     for k, v in times.items():
         out[k + "_p50"] = statistics.median(v)
@@ -105,34 +111,34 @@ def stages(rules: int = 100, facts: int = 500, n: int = 41) -> dict[str, dict[st
         out[path].setdefault(stage, []).append(dt * 1000)
 
     for s in states:
-        t0 = time.perf_counter()
+        t0 = clock()
         text = "\n".join([fact_to_asp(f) + "." for f in s.facts] + [f"prev({fact_to_asp(f)})." for f in s.prev])
-        t1 = time.perf_counter()
+        t1 = clock()
         ctl = eng._ground(text)
-        t2 = time.perf_counter()
+        t2 = clock()
         eng._decide_from(Model(ctl, eng.input_preds), False, False)
-        t3 = time.perf_counter()
+        t3 = clock()
         ctl = eng._ground(text)
-        t4 = time.perf_counter()
+        t4 = clock()
         eng._decide_from(Model(ctl, eng.input_preds), False, True)
-        t5 = time.perf_counter()
+        t5 = clock()
         add("fresh solve", "facts", t1 - t0)
         add("fresh solve", "ground", t2 - t1)
         add("fresh solve", "select", t3 - t2)
         add("fresh solve", "proof", (t5 - t4) - (t3 - t2))
         eng.fast.memo.clear()
-        t0 = time.perf_counter()
+        t0 = clock()
         m = eng.fast.model(s)
-        t1 = time.perf_counter()
+        t1 = clock()
         m.lookup("k_win", 3)
-        t2 = time.perf_counter()
+        t2 = clock()
         eng._decide_from(m, False, False)
-        t3 = time.perf_counter()
+        t3 = clock()
         eng.fast.memo.clear()
         m = eng.fast.model(s)
-        t4 = time.perf_counter()
+        t4 = clock()
         eng._decide_from(m, False, True)
-        t5 = time.perf_counter()
+        t5 = clock()
         add("fast path", "facts", t1 - t0)
         add("fast path", "ground", t2 - t1)
         add("fast path", "select", t3 - t2)
@@ -147,10 +153,10 @@ def rss_growth(decisions: int, rules: int = 100, facts: int = 500) -> tuple[floa
         engine.decide(s)
     gc.collect()
     start = rss_mb()
-    t = time.perf_counter()
+    t = clock()
     for i in range(decisions):
         engine.decide(pool[i % len(pool)])
-    wall = time.perf_counter() - t
+    wall = clock() - t
     gc.collect()
     return start, rss_mb(), wall / decisions * 1000
 
@@ -160,7 +166,11 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--stages", action="store_true", help="only the per-stage breakdown at R=100/F=500")
     ap.add_argument("--decisions", type=int, default=100_000, help="decisions for the RSS growth run (0: skip)")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu", help="thread CPU time (default) or wall time")
     args = ap.parse_args()
+    global clock
+    clock = time.thread_time if args.clock == "cpu" else time.perf_counter
+    print(f"clock: {'thread CPU time' if args.clock == 'cpu' else 'wall time'}; load average {os.getloadavg()[0]:.1f} at start")
     if not args.stages:
         grid = [(20, 50), (100, 500), (1000, 500)] if args.quick else [(r, f) for r in (20, 100, 1000) for f in (50, 500, 5000)]
         print(f"engine (fast path) vs its fresh clingo solve, a first-match Python interpreter and the reference; {os.cpu_count()} cores; ms per decision over distinct states\n")
