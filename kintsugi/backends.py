@@ -100,6 +100,8 @@ class RunStats:
     wall_s: float = 0.0
     #: sum of the episodes' own wall times
     episode_s: float = 0.0
+    #: CPU seconds (user + system) the workers spent inside episodes, whatever the machine's load
+    cpu_s: float = 0.0
     retried: int = 0
     crashed: int = 0
     killed: int = 0
@@ -111,7 +113,10 @@ class RunStats:
         busy = self.episode_s / max(1, min(self.workers, max(1, self.episodes)))
         d["overhead_s"] = round(max(0.0, self.wall_s - busy), 3)
         d["overhead_share"] = round(d["overhead_s"] / self.wall_s, 4) if self.wall_s else None
-        for k in ("startup_s", "wall_s", "episode_s"):
+        steady = self.wall_s - self.startup_s
+        #: episodes in flight on average once the workers are up (the workers' occupancy)
+        d["parallelism"] = round(self.episode_s / steady, 3) if steady > 0 else None
+        for k in ("startup_s", "wall_s", "episode_s", "cpu_s"):
             d[k] = round(d[k], 3)
         return d
 
@@ -150,6 +155,12 @@ class EpisodeWorker:
         if rec.error_kind == "budget":
             self.engine = self._build()  # a decision cut short may leave half-built caches
         return rec
+
+    def run_timed(self, spec: EpisodeSpec):
+        """(record, CPU seconds this process spent on it)."""
+        t = time.process_time()
+        rec = self.run(spec)
+        return rec, time.process_time() - t
 
 
 def crashed_record(spec: EpisodeSpec, how: str, attempts: int):
@@ -191,7 +202,8 @@ class _Scheduler:
         if self.on_start:
             self.on_start(self.specs[idx], pid)
 
-    def done(self, idx: int, rec) -> None:
+    def done(self, idx: int, rec, cpu_s: float = 0.0) -> None:
+        self.stats.cpu_s += cpu_s
         self.results[idx] = rec
         self.left -= 1
         self.stats.episode_s += rec.wall_s
@@ -259,7 +271,7 @@ def _local_main(conn, domain_name: str, kb_path: str, budgets: Budgets, episode_
             return
         if spec is None:
             return
-        conn.send(worker.run(spec))
+        conn.send(worker.run_timed(spec))
 
 
 class _Proc:
@@ -339,7 +351,7 @@ def _run_local(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, engine,
                     else:
                         p.task = None
                         p.count += 1
-                        sched.done(idx, rec)
+                        sched.done(idx, *rec)
                         replace = p.count >= cfg.recycle and bool(sched.queue)
                 elif kill_after is not None and time.monotonic() - p.task[1] > kill_after:
                     p.stop(kill=True)
@@ -407,7 +419,7 @@ def _run_ray(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, t0) -> No
             for s in slots:
                 if s["task"] is None and sched.queue:
                     idx = sched.take()
-                    s["ref"] = s["actor"].run.remote(sched.specs[idx])
+                    s["ref"] = s["actor"].run_timed.remote(sched.specs[idx])
                     s["task"] = (idx, time.monotonic())
                     sched.started(idx, s["pid"])
             busy = [s for s in slots if s["task"] is not None]
@@ -429,7 +441,7 @@ def _run_ray(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, t0) -> No
                         replace = True
                     else:
                         s["count"] += 1
-                        sched.done(idx, rec)
+                        sched.done(idx, *rec)
                         replace = s["count"] >= cfg.recycle and bool(sched.queue)
                 elif kill_after is not None and time.monotonic() - s["task"][1] > kill_after:
                     sched.timed_out(idx)
