@@ -125,3 +125,16 @@ def test_repository_kbs_are_formatted():
 def test_pre_commit_hooks_name_real_commands():
     text = (ROOT / ".pre-commit-hooks.yaml").read_text()
     assert "entry: kintsugi fmt --write" in text and "entry: kintsugi fmt --check" in text and r"files: \.kb$" in text
+
+
+@pytest.mark.parametrize("doc", ["docs/DSL.md", "docs/TESTING.md", "README.md"])
+def test_kb_code_blocks_in_the_docs_lex_cleanly(doc):
+    """The docs mark KB text as ```kintsugi (Sphinx/MkDocs highlight it with this lexer)."""
+    import re as _re
+
+    blocks = _re.findall(r"```kintsugi\n(.*?)```", (ROOT / doc).read_text(encoding="utf-8"), _re.S)
+    if doc == "docs/DSL.md":
+        assert len(blocks) >= 10
+    for block in blocks:
+        for ttype, value in KintsugiLexer().get_tokens(block):
+            assert ttype is not Error and not (ttype is Text and value.strip()), (doc, ttype, value)
