@@ -138,3 +138,20 @@ def test_opens_fast(reports, browser):
         browser.open(reports["run"])
         times.append(browser.load_timing()["load"])
     assert min(times) < 1000, times
+
+
+@pytest.mark.slow
+def test_200_episode_report_with_a_failed_metaworld_episode_opens_under_a_second(tmp_path):
+    """benchmarks/report/bench_report.py end to end (about 2 minutes: 200 rollouts, one of them MetaWorld)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("metaworld")
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, str(root / "benchmarks/report/bench_report.py"), "--out", str(tmp_path), "--repeat", "3"],
+                          capture_output=True, text=True, timeout=1800, cwd=root)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout[proc.stdout.index("{"):])
+    assert result["episodes"] == 200 and result["metaworld_steps"] == 500
+    assert result["load_ms"]["min"] < 1000, result
