@@ -45,6 +45,10 @@ def _card(value: Any, label: str) -> str:
     return f'<div class="card"><b>{E(str(value))}</b><span>{E(label)}</span></div>'
 
 
+def _num(x: Any) -> str:
+    return "n/a" if x is None else str(x)
+
+
 def _pct(x: float | None) -> str:
     return "n/a" if x is None else f"{100 * x:.1f}%"
 
@@ -53,7 +57,7 @@ def _summary_section(run: RunData) -> list[str]:
     s = run.summary
     out = ['<section id="summary"><h2>Run summary</h2>']
     if s:
-        cards = [_card(f"{s.get('solved', '?')}/{s.get('total', '?')}", "solved"), _card(_pct(s.get("success_rate")), "success rate"), _card(s.get("mean_steps"), "mean steps (solved)")]
+        cards = [_card(f"{s.get('solved', '?')}/{s.get('total', '?')}", "solved"), _card(_pct(s.get("success_rate")), "success rate"), _card(_num(s.get("mean_steps")), "mean steps (solved)")]
         if "wall_s" in s:
             cards.append(_card(f"{s['wall_s']:.1f} s", "wall time"))
         if "engine_share" in s and s["engine_share"] is not None:
@@ -66,10 +70,10 @@ def _summary_section(run: RunData) -> list[str]:
         if fams:
             out.append('<h3>Per family</h3><table id="families"><tr><th>family</th><th class=num>solved</th><th class=num>total</th><th class=num>success</th><th class=num>mean steps</th></tr>')
             for name, v in fams.items():
-                out.append(f"<tr><td class=mono>{E(name)}</td><td class=num>{v.get('solved')}</td><td class=num>{v.get('total')}</td><td class=num>{_pct(v.get('success_rate'))}</td><td class=num>{E(str(v.get('mean_steps')))}</td></tr>")
+                out.append(f"<tr><td class=mono>{E(name)}</td><td class=num>{v.get('solved')}</td><td class=num>{v.get('total')}</td><td class=num>{_pct(v.get('success_rate'))}</td><td class=num>{E(_num(v.get('mean_steps')))}</td></tr>")
             out.append("</table>")
         for name, b in (s.get("baselines") or {}).items():
-            out.append(f"<div>baseline <b>{E(name)}</b>: solved {b.get('solved')}/{b.get('total')} ({_pct(b.get('success_rate'))}), mean steps {E(str(b.get('mean_steps')))}</div>")
+            out.append(f"<div>baseline <b>{E(name)}</b>: solved {b.get('solved')}/{b.get('total')} ({_pct(b.get('success_rate'))}), mean steps {E(_num(b.get('mean_steps')))}</div>")
     if run.manifest:
         m = run.manifest
         rows = [(k, m[k]) for k in ("domain", "scaffold", "focus", "protect", "health", "editor", "model", "rounds", "final_sha") if m.get(k) is not None]
