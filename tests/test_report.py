@@ -61,6 +61,11 @@ def test_run_report_holds_summary_failed_steps_and_sources(runs):
         assert any(s.get("why_not") for s in view["steps"])
 
 
+def test_report_is_deterministic(runs):
+    assert run_html(runs["run"]) == run_html(runs["run"])
+    assert run_html(runs["evolve"]) == run_html(runs["evolve"])
+
+
 def test_report_loads_nothing_from_the_network(runs):
     for html in (run_html(runs["run"]), run_html(runs["evolve"])):
         assert "Content-Security-Policy" in html and "default-src 'none'" in html

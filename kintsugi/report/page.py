@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import html
 import json
-import time
 from typing import Any
 
 from .assets import CSS, JS
@@ -276,7 +275,8 @@ def run_page(run: RunData, sources: list[EntrySource] | None) -> str:
     body += _kb_section(sources, run.kb_path)
     title = "Kintsugi run report"
     s = run.summary
-    sub = E(f"{run.path} · " + (f"{s.get('domain', '')} {s.get('bank', '')} · " if s else "") + time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+    # no generation time: the same run folder always gives the same bytes
+    sub = E(f"{run.path}" + (f" · {s.get('domain', '')} {s.get('bank', '')}" if s else ""))
     return _page(title, sub, body, {"episodes": len(episodes)}, episodes)
 
 
