@@ -7,7 +7,9 @@ this picks, per failed episode, the steps that matter:
 * ``last_progress``: the last step whose observation held a fact never seen before in the
   episode (after it the policy made no progress);
 * ``invalid``: the first and the last action the environment reported as having no effect;
-* ``monitor``: the first step a monitor or recovery rule fired.
+* ``monitor``: the first step a monitor or recovery rule fired;
+* ``progress``: a few earlier decisions whose next observation held something new. These
+  went right; an edit that changes them is suspect (the search editor scores it down).
 
 Each point keeps the state (raw facts and previous-step fields) so a candidate KB can be
 asked what it would do there. Nothing here reads a KB.
@@ -31,7 +33,7 @@ class FailurePoint:
     episode_id: str
     family: str
     step: int
-    reason: str  # last | last_progress | invalid | monitor
+    reason: str  # last | last_progress | invalid | monitor | progress (a decision that made progress: keep it)
     status: str
     rule: str | None
     action: str | None
@@ -39,7 +41,7 @@ class FailurePoint:
     prev: tuple
 
     def __post_init__(self) -> None:
-        if self.reason not in ("last", "last_progress", "invalid", "monitor"):
+        if self.reason not in ("last", "last_progress", "invalid", "monitor", "progress"):
             raise ValueError(f"unknown failure-point reason {self.reason!r}")
 
     def to_json(self) -> dict:
@@ -60,17 +62,19 @@ def _fact_key(f) -> str:
     return json.dumps(f, sort_keys=True)
 
 
-def episode_points(rec: EpisodeRecord, limit: int = MAX_POINTS) -> list[FailurePoint]:
+def episode_points(rec: EpisodeRecord, limit: int = MAX_POINTS, progress: int = 3) -> list[FailurePoint]:
     log = [s for s in rec.steps_log if "state" in s]
     if rec.success or not log:
         return []
     picks: list[tuple[int, str]] = [(len(log) - 1, "last")]
     seen: set[str] = set()
     last_new = None
+    productive: list[int] = []  # decisions whose next observation held something new
     for i, s in enumerate(log):
         new = {_fact_key(f) for f in s["state"].get("facts", [])} - seen
         if new and i > 0:
             last_new = i
+            productive.append(i - 1)
         seen |= new
     if last_new is not None:
         picks.append((last_new, "last_progress"))
@@ -80,10 +84,14 @@ def episode_points(rec: EpisodeRecord, limit: int = MAX_POINTS) -> list[FailureP
     monitor = [i for i, s in enumerate(log) if str(s.get("rule") or "").startswith("L5.")]
     if monitor:
         picks.append((monitor[0], "monitor"))
+    early = [i for i in productive if last_new is None or i < last_new - 1]
+    if early and progress:
+        step = max(1, len(early) // progress)
+        picks += [(i, "progress") for i in early[::step][:progress]]
     out: list[FailurePoint] = []
     taken: set[int] = set()
     for i, reason in picks:
-        if i in taken or len(out) >= limit:
+        if i in taken or (len(out) >= limit and reason != "progress"):
             continue
         taken.add(i)
         s = log[i]

@@ -89,7 +89,7 @@ def banks_for(domain: str, args) -> tuple[Bank, Bank, Bank]:
     if domain.startswith("kitchen"):
         return Bank(domain, "seed:0-29"), Bank(domain, "seed:30-59"), Bank(domain, "heldout")
     if domain.startswith("textcraft"):
-        return Bank(domain, "seed:0-29"), Bank(domain, "seed:30-59"), Bank(domain, "seed:1000-1029")
+        return Bank(domain, "seed:0-19"), Bank(domain, "seed:20-29"), Bank(domain, "seed:1000-1019")
     if domain.startswith("metaworld"):
         return _mw_bank(domain, "train", 0, args.tasks), _mw_bank(domain, "train", 1, args.tasks), _mw_bank(domain, "heldout", 0, args.tasks)
     if domain.startswith("alfworld"):
@@ -121,9 +121,13 @@ def main(argv=None) -> int:
     ap.add_argument("--classes", default=",".join(MUTATIONS + ("drift",)), help="comma-separated fault classes")
     ap.add_argument("--seed", type=int, default=0, help="fault seed")
     ap.add_argument("--editor-seed", type=int, default=0)
-    ap.add_argument("--rounds", type=int, default=12, help="proposals per fault (default 12)")
+    ap.add_argument("--max-sites", type=int, default=8, help="failure points the editor re-decides per candidate (default 8)")
+    ap.add_argument("--kind-screen", type=int, default=10, help="candidates of each kind the editor pre-screens per round (default 10)")
+    ap.add_argument("--quota", type=int, default=1, help="passing candidates of each kind the editor compares per round (default 1)")
+    ap.add_argument("--max-wall", type=float, help="stop drawing new faults after this many seconds")
+    ap.add_argument("--rounds", type=int, default=10, help="proposals per fault (default 10)")
     ap.add_argument("--max-accepted", type=int, default=10)
-    ap.add_argument("--budget-episodes", type=int, default=800, help="evaluation episodes per fault (default 800)")
+    ap.add_argument("--budget-episodes", type=int, default=600, help="evaluation episodes per fault (default 600)")
     ap.add_argument("--max-injected", type=int, default=200, help="stop drawing faults after this many (default 200)")
     ap.add_argument("--tasks", type=int, help="metaworld: only the first N MT10 tasks per bank")
     ap.add_argument("--json", help="write the result JSON here (- for stdout)")
@@ -134,7 +138,7 @@ def main(argv=None) -> int:
     kb_path = ROOT / KBS[args.domain]
     base_kb = load_kb(kb_path)
     focus, protect, heldout = banks_for(args.domain, args)
-    ref = Verifier(args.domain, focus, protect, smoke=0)
+    ref = Verifier(args.domain, focus, protect, smoke=0, allow_heldout=True)  # measures the held-out bank; the editor's loop never sees it
     f0 = ref._evaluate(base_kb, focus)[0]
     p0 = ref._evaluate(base_kb, protect)[0]
     h0 = ref._evaluate(base_kb, heldout)[0]
@@ -143,10 +147,15 @@ def main(argv=None) -> int:
     excluded: dict[str, int] = {}
     injected: dict[str, int] = {}
     stream = _faults(args, base_kb, classes)
+    stopped_early = False
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="repair-"))
     work.mkdir(parents=True, exist_ok=True)
     for fault in stream:
         if len(rows) >= args.faults or sum(injected.values()) >= args.max_injected:
+            break
+        if args.max_wall and time.perf_counter() - t_all > args.max_wall:
+            log(f"wall-time cap ({args.max_wall} s) reached after {len(rows)} faults")
+            stopped_early = True
             break
         injected[fault.cls] = injected.get(fault.cls, 0) + 1
         dom = drift_mod.register(args.domain, fault.drift) if fault.drift else args.domain
@@ -164,7 +173,8 @@ def main(argv=None) -> int:
         "domain": args.domain, "kb": KBS[args.domain], "fault_seed": args.seed, "editor_seed": args.editor_seed,
         "banks": {"focus": focus.name, "protect": protect.name, "heldout": heldout.name},
         "unmutated": {"focus": [f0.solved, f0.total], "protect": [p0.solved, p0.total], "heldout": [h0.solved, h0.total]},
-        "budget": {"rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes},
+        "budget": {"rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota},
+        "stopped_early_by_wall_cap": stopped_early,
         "table": table, "faults": rows, "wall_s": round(time.perf_counter() - t_all, 1),
     }
     print_table(table, sys.stderr)
@@ -201,14 +211,14 @@ def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, wo
     from kintsugi.syntax import format_kb
 
     start.write_text(format_kb(kb), encoding="utf-8")
-    editor = SearchEditor(args.editor_seed)
+    editor = SearchEditor(args.editor_seed, max_sites=args.max_sites, kind_screen=args.kind_screen, quota=args.quota)
     fb, pb = rebank(focus, dom), rebank(protect, dom)
     res = evolve(
         dom, start, editor, focus=fb.name, protect=pb.name, run_dir=fdir / "run", rounds=args.rounds, smoke=0, workers=1,
         budget_episodes=args.budget_episodes, banks=(fb, pb), max_accepted=args.max_accepted, out=open(fdir / "evolve.log", "w"),
     )
     final = load_kb(fdir / "run" / "kb" / "active.kb")
-    v = Verifier(dom, fb, pb, smoke=0)
+    v = Verifier(dom, fb, pb, smoke=0, allow_heldout=True)  # measuring the final KB, after the loop
     ff = v._evaluate(final, fb)[0]
     pf = v._evaluate(final, pb)[0]
     hf = v._evaluate(final, rebank(heldout, dom))[0]

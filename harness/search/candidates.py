@@ -6,12 +6,12 @@ did not fire with the literal that blocked each (``Decision.why_not``). Candidat
 ranks (lower first); within a rank, in the order the evidence names them:
 
 0. the literal that blocked a higher rule dropped; a comparison of the rules/predicates at
-   the site inverted; thresholds those entries use moved (pattern search: steps 1, 2, 4, ...
-   each way, then the bounds);
-1. priority changes between the rule that fired and the rules that also held;
-2. guard literals added to the rule that fired (predicates of the KB whose argument types
-   unify with the rule's variables); the other guard literals of blocked rules dropped;
-   every other threshold moved;
+   the site inverted;
+1. priority changes between the rule that fired and the rules that also held; guard literals
+   added to the rule that fired (predicates of the KB whose argument types unify with the
+   rule's variables); thresholds the entries at the site use moved (pattern search: steps
+   1, 2, 4, ... each way, then the bounds);
+2. the other guard literals of blocked rules dropped; every other threshold moved;
 3. a monitor added: an integer field or predicate against a threshold (unused thresholds
    first), recovering through an existing rule; a monitor whose trigger holds at an
    invalid-action site recovering with an operator's action;
@@ -59,11 +59,18 @@ class Site:
 # ------------------------------------------------------------------ helpers
 
 
+LAYER_ORDER = {"L1": 0, "L0": 1, "L2": 2, "S0": 3}
+
+
 def signatures(kb: ir.KB) -> dict[str, tuple[str, ...]]:
-    sig: dict[str, tuple[str, ...]] = {}
-    for e in kb.entries:
+    """Predicates a guard may use, derived ones first (L1, L0, L2, then S0 raw facts)."""
+    found = []
+    for i, e in enumerate(kb.entries):
         if isinstance(e, ir.Raw) or (isinstance(e, ir.Relation) and e.kind in GUARD_KINDS):
-            sig.setdefault(e.name, tuple(e.types))
+            found.append((LAYER_ORDER.get(e.layer, 4), i, e.name, tuple(e.types)))
+    sig: dict[str, tuple[str, ...]] = {}
+    for _l, _i, name, types in sorted(found):
+        sig.setdefault(name, types)
     return sig
 
 
@@ -177,13 +184,13 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
         if isinstance(e, ir.Relation) and e.kind == "pred":
             out += _pred_cmp_inversions(e)
     for n in hot_thresholds:
-        out += _threshold_moves(thresholds[n], 0)
+        out += _threshold_moves(thresholds[n], 1)
 
     # rank 1: priorities between the winner and the rules that also held
     for s in sites:
         out += _priority_moves(kb, s)
 
-    # rank 2: literals added to the winner; other literals of blocked rules dropped; other thresholds
+    # rank 1: literals added to the winner; rank 2: other literals of blocked rules dropped, other thresholds
     for w in winners:
         out += _literal_adds(kb, w, sig)[:MAX_LITERAL_ADDS]
     for r, _text in blocked:
@@ -247,8 +254,9 @@ def _priority_moves(kb: ir.KB, s: Site) -> list[Candidate]:
     return out
 
 
-def _fillings(types: tuple[str, ...], vt: dict[str, str], max_vars: int = 2):
-    """Argument tuples for a predicate: rule variables of a compatible type, or `_`."""
+def _fillings(types: tuple[str, ...], vt: dict[str, str], max_vars: int = 2, allow_free: bool = False):
+    """Argument tuples for a predicate: rule variables of a compatible type, or `_`
+    (all `_` only with ``allow_free``: "some such atom holds")."""
     options = []
     for t in types:
         opts = [ir.Var(v) for v, vtype in sorted(vt.items()) if _compatible(t, vtype)]
@@ -257,7 +265,7 @@ def _fillings(types: tuple[str, ...], vt: dict[str, str], max_vars: int = 2):
         named = [a.name for a in args if a.name != "_"]
         if len(named) != len(set(named)) or len(named) > max_vars:
             continue
-        if types and not named:
+        if types and not named and not allow_free:
             continue
         yield tuple(args)
 
@@ -269,13 +277,13 @@ def _literal_adds(kb: ir.KB, r, sig: dict) -> list[Candidate]:
     for pred, types in sig.items():
         if pred == "did" or pred.startswith("k_"):
             continue
-        for args in _fillings(types, vt):
+        for args in _fillings(types, vt, allow_free=True):
             atom = ir.Atom(pred, args)
             if atom in present:
                 continue
             for neg in (False, True):
                 lit = ir.AtomLit(atom, negated=neg)
-                out.append(Candidate(2, "guard_add", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard + (lit,)), f"add {lit.dsl()} to {r.name}")))
+                out.append(Candidate(1, "guard_add", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard + (lit,)), f"add {lit.dsl()} to {r.name}")))
     return out
 
 

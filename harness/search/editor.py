@@ -8,9 +8,10 @@ with why-not), generates candidates (:mod:`.candidates`), and pre-screens them i
 a candidate is applied (pure, type-checked) and the failure states are decided again
 with it; a candidate that changes the action at no failure point is skipped without a
 rollout. Of the candidates that pass (at most ``quota`` of each kind, screening at most
-``kind_screen`` of each kind), the one of the lowest rank that changes the decision in the
-most failed episodes is proposed (ties: evidence order); the gate decides. Each rejection
-by the gate demotes that kind of edit by one rank until an edit is accepted. Screen
+``kind_screen`` of each kind), the one of the lowest rank with the best score is proposed:
+failed episodes whose decision it changes, minus earlier decisions that made progress
+(``progress`` points) which it changes too (ties: evidence order); the gate decides. Each rejection
+by the gate demotes that kind of edit by one rank; an accepted edit halves the demotions. Screen
 results are cached per KB version, so a rejected proposal makes the next round cheap.
 
 Deterministic for a given seed: the seed only permutes candidates of equal rank and kind.
@@ -92,7 +93,7 @@ class SearchEditor(Editor):
         self._log_access(rnd)
         if self._last_kind is not None:
             if rnd.feedback.startswith("accepted"):
-                self._penalty.clear()
+                self._penalty = {k: v // 2 for k, v in self._penalty.items() if v // 2}
             else:
                 self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + 1
             self._last_kind = None
@@ -104,7 +105,8 @@ class SearchEditor(Editor):
         base = Engine(check(kb))
         sites: list[Site] = []
         states: list[State] = []
-        for p in _spread(points, self.max_sites):
+        keep = [p for p in points if p.reason == "progress"][: self.max_sites]
+        for p in _spread([p for p in points if p.reason != "progress"], self.max_sites) + keep:
             st = State.of(p.facts, p.prev)
             try:
                 d = base.decide(st, why_not=True)
@@ -138,17 +140,19 @@ class SearchEditor(Editor):
             if changed is None:
                 row["apply_failed"] += 1
                 self._tried.add(key)
-            elif not changed:
+            elif not any(sites[i].point.reason != "progress" for i in changed):
                 row["no_change"] += 1
                 self._tried.add(key)
             else:
                 passed[c.kind] = passed.get(c.kind, 0) + 1
-                episodes = len({sites[i].point.episode_id for i in changed})
-                passing.append((c.rank + self._penalty.get(c.kind, 0), -episodes, idx, c, changed))
+                episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
+                harmed = sum(1 for i in changed if sites[i].point.reason == "progress")
+                passing.append((c.rank + self._penalty.get(c.kind, 0), harmed - episodes, idx, c, changed))
         row["wall_s"] = round(time.perf_counter() - t0, 3)
         if not passing:
             return None
-        _rank, _neg, _idx, c, changed = min(passing, key=lambda t: t[:3])
+        _rank, _score, _idx, c, changed = min(passing, key=lambda t: t[:3])
+        _neg = -len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
         self._last_kind = c.kind
         self._tried.add((sha, c.digest()))
         diff = dict(c.diff)
