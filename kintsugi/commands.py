@@ -18,13 +18,17 @@ def _specs(args):
 
     domain = get_domain(args.domain)
     try:
-        options = BankOptions(split=getattr(args, "split", None), episodes=getattr(args, "episodes", None), limit=getattr(args, "limit", None))
+        options = BankOptions(
+            split=getattr(args, "split", None), episodes=getattr(args, "episodes", None), limit=getattr(args, "limit", None),
+            s0=getattr(args, "s0", None),
+        )
     except ValueError as e:
         raise DomainError(f"bad bank options: {e}") from None
     specs = domain.specs(args.bank, options)
     if not specs:
         raise DomainError(f"bank {args.bank!r} of domain {args.domain!r} has no episodes")
-    kb = args.kb or domain.default_kb()
+    # a domain with several S0 contracts picks its default KB from the contract
+    kb = args.kb or (domain.default_kb(s0=options.s0) if options.s0 else domain.default_kb())
     if kb is None:
         raise DomainError(f"domain {args.domain!r} has no default KB; pass --kb PATH")
     return domain, specs, kb
@@ -174,6 +178,7 @@ def _common(sp, required: bool = True) -> None:
     sp.add_argument("--limit", type=int, help="run only the first N episodes of the bank")
     sp.add_argument("--split", help="seed split for domains that have one (train|heldout)")
     sp.add_argument("--episodes", type=int, help="episodes per task for domains that have tasks")
+    sp.add_argument("--s0", help="S0 contract for domains that have several (alfworld: text|text+admissible); picks the default KB too")
     sp.add_argument("--json", help="write the JSON summary to a file, or - for stdout")
     sp.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_backend_args(sp)

@@ -41,7 +41,7 @@ def cmd_apply(args) -> int:
 def _bank_options(args):
     from .domain import BankOptions
 
-    return BankOptions(split=getattr(args, "split", None), episodes=getattr(args, "episodes", None))
+    return BankOptions(split=getattr(args, "split", None), episodes=getattr(args, "episodes", None), s0=getattr(args, "s0", None))
 
 
 def _verifier(args):
@@ -207,6 +207,7 @@ def register(add) -> None:
         sp.add_argument("--workers", type=int, default=default_workers())
         sp.add_argument("--split", help="seed split of both banks for domains that have one (e.g. train); see `kintsugi domains`")
         sp.add_argument("--episodes", type=int, help="episodes per task (or per seed) of both banks, for domains that have tasks")
+        sp.add_argument("--s0", help="S0 contract of both banks for domains that have several (alfworld: text|text+admissible)")
         sp.add_argument("--allow-heldout", action="store_true", help="allow a held-out split as focus or protect bank (tuning on test data: a deliberate act)")
 
     sp = add("verify", "run the verifier gate on a candidate KB against the current one", cmd_verify)

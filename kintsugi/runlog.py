@@ -26,7 +26,7 @@ MANIFEST = "run.json"
 EPISODES = "episodes.jsonl"
 PARTIAL = "steps.partial.jsonl"
 #: what a resumed run takes from run.json (bank options and trace mode included)
-RESUMED = ("domain", "bank", "kb", "limit", "split", "episodes", "save_traces")
+RESUMED = ("domain", "bank", "kb", "limit", "split", "episodes", "s0", "save_traces")
 
 
 class RunLog:

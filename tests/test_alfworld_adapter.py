@@ -27,8 +27,9 @@ def _data_or_skip() -> Path:
 
 
 def _contract() -> dict[str, int]:
-    """Raw predicate name -> arity, read from contract.kb."""
-    text = (Path(alf.__file__).parent / "contract.kb").read_text(encoding="utf-8")
+    """Raw predicate name -> arity, read from contract.kb (text+admissible: contract_text.kb + adm_*)."""
+    folder = Path(alf.__file__).parent
+    text = "\n".join((folder / f).read_text(encoding="utf-8") for f in ("contract_text.kb", "contract.kb"))
     out = {}
     for m in re.finditer(r"^raw (\w+)(?:\(([^)]*)\))?", text, re.M):
         out[m.group(1)] = len([a for a in (m.group(2) or "").split(",") if a.strip()])

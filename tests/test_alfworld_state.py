@@ -19,7 +19,8 @@ def test_open_goal_recep_proof():
     texts = [n.text for n in d.trace.walk()]
     # the proof names what the agent holds, where it must go, where it is, and that the put is not yet admissible
     assert "holding(creditcard_1)" in texts and "here(drawer_1)" in texts
-    assert "not adm_put(creditcard_1,drawer_1)" in texts
+    assert "not can_put(creditcard_1,drawer_1)" in texts
+    assert "adm_open(drawer_1)" in texts  # under text+admissible, can_open rests on the admissible command
     assert [w.name for w in d.why_not][:3] == ["no_effect", "UseLamp", "DepositHeld"]
 
 

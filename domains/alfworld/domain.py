@@ -16,6 +16,7 @@ from .data import (
     find_data_root,
     list_splits,
 )
+from .env import DEFAULT_S0, S0_ADMISSIBLE, S0_CONTRACTS, S0_TEXT, check_s0
 from .errors import DomainError
 
 HORIZON = 50
@@ -70,10 +71,13 @@ class AlfworldDomain(Domain):
         """Episodes of a bank in a fixed (path-sorted) order.
 
         Options: ``horizon`` (default 50), ``families`` (iterable or comma-separated
-        task types to keep), ``limit`` (first N after filtering).
+        task types to keep), ``limit`` (first N after filtering), ``s0`` (the S0
+        contract the episodes are played under: ``text`` or ``text+admissible``,
+        the default).
         """
         if not bank or not bank.strip():
             raise DomainError("empty ALFWorld bank name")
+        s0 = check_s0(options.get("s0"))
         bank_text = bank.strip()
         if bank_text.startswith("@"):
             bank_text = bank_text[1:]
@@ -110,7 +114,7 @@ class AlfworldDomain(Domain):
                     horizon=horizon,
                     family=family,
                     seed=None,
-                    params={"gamefile": str(path)},
+                    params={"gamefile": str(path), "s0": s0},
                 )
             )
         limit = options.get("limit")
@@ -123,12 +127,17 @@ class AlfworldDomain(Domain):
 
         return AlfworldEnv(spec)
 
-    def default_kb(self) -> str | None:
-        return repo_kb("alfworld", "alfworld.kb")
+    #: the root KB and the S0 contract file of each S0 contract
+    KB_BY_S0 = {S0_ADMISSIBLE: "alfworld.kb", S0_TEXT: "alfworld_text.kb"}
+    CONTRACT_BY_S0 = {S0_ADMISSIBLE: "contract.kb", S0_TEXT: "contract_text.kb"}
 
-    def contract_kb(self) -> str:
-        """Path of the S0 contract (``source``/``raw``/``primitive`` declarations)."""
-        return str(Path(__file__).resolve().parent / "contract.kb")
+    def default_kb(self, s0: str | None = None) -> str | None:
+        """The KB of an S0 contract: ``alfworld.kb`` (text+admissible, the default) or ``alfworld_text.kb``."""
+        return repo_kb("alfworld", self.KB_BY_S0[check_s0(s0)])
+
+    def contract_kb(self, s0: str | None = None) -> str:
+        """Path of an S0 contract (``source``/``raw``/``primitive`` declarations)."""
+        return str(Path(__file__).resolve().parent / self.CONTRACT_BY_S0[check_s0(s0)])
 
     def baselines(self) -> Mapping[str, Any]:
         from .baseline import run_baseline
@@ -136,4 +145,4 @@ class AlfworldDomain(Domain):
         return {"handcoded_expert_privileged": run_baseline}
 
 
-__all__ = ["AlfworldDomain", "FAMILIES", "HORIZON"]
+__all__ = ["AlfworldDomain", "DEFAULT_S0", "FAMILIES", "HORIZON", "S0_CONTRACTS"]

@@ -2,15 +2,18 @@
 
 The game is loaded the way ALFWorld's own text environment loads it
 (``textworld.gym.register_games`` with ``AlfredDemangler(shuffle=False)`` and
-``AlfredInfos``), but the TextWorld engine is asked for ``won`` and
-``admissible_commands`` only (plus ``extras=["gamefile"]``, which AlfredInfos
-fills in and which never reaches the policy). The policy therefore cannot see
-facts, the PDDL problem, policy commands, the walkthrough or an expert plan.
+``AlfredInfos``), but the TextWorld engine is asked for ``won`` only under the S0
+contract ``text``, and for ``won`` and ``admissible_commands`` under
+``text+admissible`` (plus ``extras=["gamefile"]`` in both, which AlfredInfos fills
+in and which never reaches the policy). The policy therefore cannot see facts,
+the PDDL problem, policy commands, the walkthrough or an expert plan.
 
 The single primitive is ``command(str)``: the KB renders a text command over
 normalised names (``"take apple_1 from countertop_1"``); the env maps it back
 to the game's exact admissible command (``"take apple 1 from countertop 1"``)
-with a per-episode name map built from observed text.
+with a per-episode name map built from observed text. Under ``text`` there is no
+command list: the command is rendered in the game's grammar, and the game's own
+feedback ("Nothing happens.") is what marks it invalid.
 """
 
 from __future__ import annotations
@@ -28,8 +31,18 @@ from .data import check_game_file
 from .errors import DomainError
 from .tokenizer import NameMap, Tokenizer, command_key, parse_command
 
-#: What the policy's TextWorld env requests (and nothing else).
-POLICY_INFOS: dict[str, Any] = {"won": True, "admissible_commands": True, "extras": ["gamefile"]}
+#: The S0 contracts: the observation text alone, or the text and TextWorld's admissible commands.
+S0_TEXT = "text"
+S0_ADMISSIBLE = "text+admissible"
+S0_CONTRACTS = (S0_TEXT, S0_ADMISSIBLE)
+DEFAULT_S0 = S0_ADMISSIBLE
+
+#: What the policy's TextWorld env requests under each S0 contract (and nothing else).
+POLICY_INFOS_BY_S0: dict[str, dict[str, Any]] = {
+    S0_TEXT: {"won": True, "extras": ["gamefile"]},
+    S0_ADMISSIBLE: {"won": True, "admissible_commands": True, "extras": ["gamefile"]},
+}
+POLICY_INFOS: dict[str, Any] = POLICY_INFOS_BY_S0[S0_ADMISSIBLE]
 #: EnvInfos fields that would leak the answer; the policy env must request none of them.
 PRIVILEGED_INFOS = ("facts", "policy_commands", "walkthrough", "game", "extras:walkthrough", "extras:expert_plan")
 
@@ -78,10 +91,20 @@ def import_textworld():
     return textworld, textworld.gym, AlfredDemangler, AlfredInfos
 
 
-def policy_request_infos():
-    """The ``textworld.EnvInfos`` of the policy env: ``won``, ``admissible_commands``, ``extras=["gamefile"]``."""
+def check_s0(s0: str | None) -> str:
+    """The S0 contract name (``None`` is the default), or a DomainError naming the choices."""
+    if s0 is None:
+        return DEFAULT_S0
+    if s0 not in S0_CONTRACTS:
+        raise DomainError(f"unknown ALFWorld S0 contract {s0!r}; choose one of: {', '.join(S0_CONTRACTS)}")
+    return s0
+
+
+def policy_request_infos(s0: str | None = None):
+    """The ``textworld.EnvInfos`` of the policy env under an S0 contract (see :data:`POLICY_INFOS_BY_S0`)."""
     textworld, _, _, _ = import_textworld()
-    return textworld.EnvInfos(**{k: (list(v) if isinstance(v, list) else v) for k, v in POLICY_INFOS.items()})
+    infos = POLICY_INFOS_BY_S0[check_s0(s0)]
+    return textworld.EnvInfos(**{k: (list(v) if isinstance(v, list) else v) for k, v in infos.items()})
 
 
 def load_game(gamefile: str | Path, request_infos, horizon: int, extra_wrappers: tuple = ()):
@@ -109,7 +132,8 @@ class AlfworldEnv:
             raise DomainError(f"episode {spec.episode_id} has no 'gamefile' parameter")
         self.gamefile = str(gamefile)
         self.horizon = int(spec.horizon)
-        self.request_infos = policy_request_infos()
+        self.s0 = check_s0(spec.params.get("s0"))
+        self.request_infos = policy_request_infos(self.s0)
         self._env = None
         self.names = NameMap()
         self.tokenizer = Tokenizer(self.names)
@@ -120,6 +144,7 @@ class AlfworldEnv:
         self.score = 0.0
         self.done = False
         self.won = False
+        self.invalid_count = 0
         self.last: StepResult | None = None
         self.last_infos: dict[str, Any] = {}
         self.log: list[tuple[str, str]] = []
@@ -145,6 +170,7 @@ class AlfworldEnv:
         self.score = 0.0
         self.done = False
         self.won = bool(infos.get("won", False))
+        self.invalid_count = 0
         self.log = []
         self.last = None
         return self._observe(obs, infos)
@@ -210,16 +236,20 @@ class AlfworldEnv:
         self.done = bool(done) or self.won or self.steps >= self.horizon
         self.log.append((text, obs))
         observation = self._observe(obs, infos)
-        invalid = (not admissible) or obs.strip().startswith("Nothing happens")
+        rejected = obs.strip().startswith("Nothing happens")
+        # under text+admissible a command off the list is invalid; under text only the game's feedback says so
+        invalid = rejected or (not admissible and self.s0 == S0_ADMISSIBLE)
+        self.invalid_count += int(invalid)
         self.last = StepResult(observation, reward, self.done, self.won, invalid, obs)
         return self.last
 
     def _observe(self, obs: str, infos: dict[str, Any]) -> Observation:
         self.last_infos = dict(infos)
-        self.admissible = list(infos.get("admissible_commands") or [])
+        self.admissible = list(infos.get("admissible_commands") or []) if self.s0 == S0_ADMISSIBLE else []
         facts: list[RawFact] = list(self.task_facts)
         facts.extend(self.tokenizer.observation(obs))
-        facts.extend(self.tokenizer.admissible(self.admissible))
+        if self.s0 == S0_ADMISSIBLE:
+            facts.extend(self.tokenizer.admissible(self.admissible))
         self._adm_index = {}
         for cmd in self.admissible:
             key = command_key(cmd)
