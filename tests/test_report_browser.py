@@ -78,10 +78,12 @@ def test_expand_episode_step_and_proof_node(reports, browser):
     ep = reports["failed"][0]
     page.locator("details.episode").first.locator("summary").click()
     steps = page.locator("details.episode[open] details.step")
+    steps.first.wait_for()  # rendered by the toggle handler, after the click
     assert steps.count() == len(ep["steps"])
     k = next(i for i, s in enumerate(ep["steps"]) if s.get("trace") and first_collapsed_node_with_children(s["trace"]))
     step = steps.nth(k)
     step.locator("summary").first.click()
+    step.locator("ul.tree.root").wait_for()
     trace = ep["steps"][k]["trace"]
     body = step.inner_text()
     assert trace["atom"] in body and trace["key"] in body  # the root and its direct children are open
@@ -91,17 +93,20 @@ def test_expand_episode_step_and_proof_node(reports, browser):
     child_row = node_el.locator(f'[data-atom="{child}"]')
     assert not node_el.evaluate("e => e.open") and child_row.count() == 0  # collapsed, not yet rendered
     node_el.locator("summary").first.click()
+    child_row.first.wait_for()
     assert node_el.evaluate("e => e.open")
     assert child_row.first.is_visible() and child in node_el.inner_text()
     # the node's KB entry, highlighted, one click away
     node_el.locator("summary .key").first.click()
     src = node_el.locator(":scope > .src")
+    src.wait_for()
     assert src.is_visible()
     name = node["key"].split(".")[-1]
     assert re.search(rf"\b{name}\b", src.inner_text()) and src.locator("pre.hl span.nf, pre.hl span.nt").count() > 0
     # and from there to the KB section
     node_el.locator("summary a.jump").first.click()
     entry = page.locator(f'[id="src-{node["key"]}"]')
+    entry.wait_for()
     assert page.locator("#kb-sources").evaluate("e => e.open") and entry.is_visible()
 
 
@@ -114,6 +119,7 @@ def test_why_not_is_shown(reports, browser):
     step = page.locator("details.episode[open] details.step").nth(k)
     step.locator("summary").first.click()
     table = step.locator("table.why")
+    table.wait_for()
     assert table.is_visible()
     first = ep["steps"][k]["why_not"][0]
     assert first["name"] in table.inner_text() and first["blocked_by"] in table.inner_text()
@@ -125,10 +131,12 @@ def test_evolve_report_curve_and_proposal_diff(reports, browser):
     assert page.locator("svg#curve").is_visible() and page.locator("svg#curve circle").count() >= 2
     kept = page.locator("details.proposal", has=page.locator(".tag.kept")).first
     kept.locator("summary").click()
+    kept.locator(".diff pre").wait_for()
     assert kept.locator(".diff pre").is_visible() and "+rule" in kept.locator(".diff pre").inner_text()
     assert "before" in kept.locator("table.metrics").inner_text()
     failed = page.locator("details.proposal", has=page.locator(".tag.apply_failed")).first
     failed.locator("summary").click()
+    failed.locator(".muted", has_text="not evaluated").wait_for()
     assert "not evaluated" in failed.inner_text()
 
 
