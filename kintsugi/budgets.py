@@ -150,8 +150,9 @@ _DOG = _Watchdog()
 
 
 def _reset_after_fork() -> None:
-    global _DOG
+    global _DOG, _ACTIVE
     _DOG = _Watchdog()
+    _ACTIVE = threading.Lock()
 
 
 if hasattr(os, "register_at_fork"):
@@ -161,9 +162,23 @@ if hasattr(os, "register_at_fork"):
 def call_guarded(engine: "Engine", budgets: Budgets | None, fn: Callable[[], T], what: str = "decision") -> T:
     """``fn()`` (one decision of ``engine``) under ``budgets``; a blown budget raises BudgetError.
 
-    After a BudgetError the engine may hold half-built caches: build a fresh one."""
+    After a BudgetError the engine may hold half-built caches: build a fresh one. The data
+    limit is per process, so one decision at a time is guarded: a decision that another
+    thread starts meanwhile runs unguarded."""
     if budgets is None or (budgets.grounding_s is None and budgets.grounding_mb is None) or not _can_limit():
         return fn()
+    if not _ACTIVE.acquire(blocking=False):
+        return fn()
+    try:
+        return _guarded(engine, budgets, fn, what)
+    finally:
+        _ACTIVE.release()
+
+
+_ACTIVE = threading.Lock()
+
+
+def _guarded(engine: "Engine", budgets: Budgets, fn: Callable[[], T], what: str) -> T:
     soft, hard = resource.getrlimit(resource.RLIMIT_DATA)
     if budgets.grounding_mb is not None:
         cap = _data_bytes() + int(budgets.grounding_mb) * 2**20

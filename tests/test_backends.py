@@ -83,3 +83,15 @@ def test_ray_actor_sigkilled_mid_episode_is_retried_once_then_errored(ray_local)
     assert bad.error_kind == "crashed" and "2 attempt" in bad.error
     assert all(r.success for r in recs if r.episode_id != victim)
     assert (stats.retried, stats.crashed) == (1, 1)
+
+
+@pytest.mark.parametrize("command", ["run", "ablate", "verify", "gate", "evolve", "repair"])
+def test_commands_that_run_banks_take_the_backend_options(command):
+    from kintsugi.cli import build_parser
+
+    p = build_parser()
+    sub = next(a for a in p._actions if a.dest == "command")
+    if command not in sub.choices:
+        pytest.skip(f"no {command} command in this tree")
+    opts = {a.dest for a in sub.choices[command]._actions}
+    assert {"backend", "ray_address", "grounding_budget", "grounding_mb", "episode_budget", "workers"} <= opts
