@@ -199,18 +199,15 @@ def cmd_domains(args) -> int:
 
 
 def _episode_specs(args):
+    from .domain import BankOptions
     from .registry import get_domain
 
     domain = get_domain(args.domain)
-    options = {}
-    if getattr(args, "split", None):
-        options["split"] = args.split
-    if getattr(args, "episodes", None):
-        options["episodes"] = args.episodes
-    specs = domain.episodes(args.bank, **options)
-    if args.limit:
-        specs = specs[: args.limit]
-    return domain, specs
+    try:
+        options = BankOptions(split=args.split, episodes=args.episodes, limit=args.limit)
+    except ValueError as e:
+        raise DomainError(f"bad bank options: {e}") from None
+    return domain, domain.specs(args.bank, options)
 
 
 def _jsonable(value):
