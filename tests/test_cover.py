@@ -137,3 +137,14 @@ def test_kb_action_is_a_kb_target(domain, engine):
     assert d.status == "action" and d.action == "park(block1,target1)"
     (call,) = d.calls
     assert call == PrimitiveCall("move_hand", (domain.model.scaled(task.init.get("target1", "pose")),))
+
+
+def test_random_baseline_repeats_and_uses_the_environment(domain):
+    base = domain.baselines()["random"]
+    specs = domain.episodes("seed:1", episodes=6)
+    runs = [[base(s) for s in specs] for _ in range(2)]
+    strip = lambda r: {k: v for k, v in r.items() if k != "wall_s"}  # noqa: E731
+    assert [strip(r) for r in runs[0]] == [strip(r) for r in runs[1]]
+    for r, s in zip(runs[0], specs):
+        assert r["episode_id"] == s.episode_id and 1 <= r["steps"] <= s.horizon
+        assert r["success"] or r["steps"] == s.horizon

@@ -4,6 +4,8 @@ predicates of :mod:`.predicates`); default KB ``kb/predicators/cover/cover.kb``.
 
 from __future__ import annotations
 
+from typing import Any, Mapping
+
 from ..common import PredicatorsDomain
 from .env import CoverModel
 
@@ -15,6 +17,13 @@ class CoverDomain(PredicatorsDomain):
     model = CoverModel()
     horizon = HORIZON
     kb_path = ("predicators", "cover", "cover.kb")
+
+    def baselines(self) -> Mapping[str, Any]:
+        from functools import partial
+
+        from .baseline import random_actions
+
+        return {"random": partial(random_actions, make_env=self.make_env, scale=self.model.scale)}
 
 
 DOMAIN = CoverDomain
