@@ -216,7 +216,8 @@ class AlfworldEnv:
 
     def _game_name(self, text: str) -> str:
         ident = normalize_name(text)
-        return self.names.game_name(ident) if ident in self.names.names else text
+        # a name not seen yet: game names are words and a number ("apple 1"), never underscores
+        return self.names.game_name(ident) if ident in self.names.names else text.replace("_", " ")
 
     def _execute_one(self, call: PrimitiveCall) -> StepResult:
         if call.name != PRIMITIVE or len(call.args) != 1 or not isinstance(call.args[0], str):
