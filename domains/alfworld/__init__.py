@@ -1,8 +1,9 @@
 """ALFWorld adapter: real ALFWorld text games (TextWorld PDDL engine) for kintsugi.
 
-The policy sees only the observation text (with the task line) and the
-admissible commands, tokenized into the raw facts declared in ``contract.kb``;
-its one primitive is ``command(str)``. The privileged hand-coded expert
+The policy sees only the observation text (with the task line and the game's
+feedback) under the S0 contract ``text`` (raw facts declared in
+``contract_text.kb``), and the text plus the admissible commands under
+``text+admissible`` (``contract.kb``); its one primitive is ``command(str)``. The privileged hand-coded expert
 baseline lives in :mod:`.baseline` and is never used by the policy adapter.
 """
 

@@ -1,14 +1,16 @@
 """The fixed lexical tokenizer of the ALFWorld adapter (layer S0).
 
 It turns what a text agent sees at one step -- the observation text (with the
-task line) and the admissible commands -- into raw facts. It is a small set of
+task line) and, under the S0 contract ``text+admissible``, the admissible
+commands -- into raw facts. It is a small set of
 sentence patterns taken from the game grammar ALFWorld ships; it does no
 planning, keeps no state beyond a name map, and never looks at the game file.
 
 Entity names ("alarmclock 1") become clingo identifiers (``alarmclock_1``) with
 :func:`kintsugi.domain.normalize_name`; every named entity also gets
 ``obj_type(alarmclock_1, alarmclock)`` from its lexical name (the words before
-the trailing number). The vocabulary is declared in ``contract.kb``.
+the trailing number). The vocabulary is declared in ``contract_text.kb`` (text)
+and ``contract.kb`` (text+admissible: the same plus the ``adm_*`` facts).
 """
 
 from __future__ import annotations
