@@ -76,15 +76,18 @@ def test_text_kb_reads_only_the_text_contract(text_engine):
     assert raws == set(TEXT_RAWS)
 
 
+FLOOR_LAMP_RULES = {"L4.rule.LookForLamp", "L4.rule.VisitForLampLikely", "L4.rule.VisitForLampPlausible", "L4.rule.VisitForLamp"}
+
+
 def test_both_contracts_share_l1_to_l7():
-    """Same L2 and the same policy (L1, L4, L5, L7) entry for entry; text adds one look rule."""
+    """Same L2 and the same policy (L1, L4, L5, L7) entry for entry; text adds the floor-lamp look rules."""
     text = {e.key: e for e in kb_from_modules(load_modules(KB_TEXT)).entries}
     adm = {e.key: e for e in kb_from_modules(load_modules(KB_ADM)).entries}
     for layer in ("L1", "L2", "L4", "L5", "L7"):
         a = {k for k, e in adm.items() if e.layer == layer}
         t = {k for k, e in text.items() if e.layer == layer}
         assert a <= t, layer
-        assert {k for k in t - a} == ({"L4.rule.LookForLamp"} if layer == "L4" else set()), layer
+        assert {k for k in t - a} == (FLOOR_LAMP_RULES if layer == "L4" else set()), layer
     # the L3 operators are shared too: the contracts differ in S0 and in the L0 the preconditions read
     assert {k for k, e in adm.items() if e.layer == "L3"} == {k for k, e in text.items() if e.layer == "L3"}
 
@@ -103,8 +106,10 @@ class Room:
     closed: set[str] = field(default_factory=set)
     task: str = "put some pen on desk."
     goal: tuple[str, str] = ("pen", "desk")
+    floor: dict[str, list[str]] = field(default_factory=dict)  # spot -> objects standing beside it
     at: str | None = None
     holding: str | None = None
+    lit: bool = False
     sent: list[tuple[str, str]] = field(default_factory=list)
 
     def opening(self) -> str:
@@ -161,12 +166,22 @@ class Room:
         if verb == "inventory":
             return f"You are carrying: a {self.holding}." if self.holding else "You are not carrying anything."
         if verb == "look":
-            return f"You are facing the {self.at}. Next to it, you see nothing."
+            if self.at is None:
+                return "You are in the middle of a room. Looking quickly around you, you see nothing."
+            spot = self.spots[self.at]
+            facing = ", and ".join(r for r, sp in self.spots.items() if sp == spot)
+            near = ", ".join(f"a {o}" for o in self.floor.get(spot, [])) or "nothing"
+            return f"You are facing the {facing}. Next to it, you see {near}."
+        if verb == "use" and self.at is not None and args[0] in self.floor.get(self.spots[self.at], []):
+            self.lit = True
+            return f"You turn on the {args[0]}."
         return nothing
 
     @property
     def won(self) -> bool:
         o, r = self.goal
+        if self.task.startswith("look at"):
+            return self.lit and bool(self.holding and self.holding.startswith(o + " "))
         return any(x.startswith(o + " ") for rr, xs in self.contents.items() if rr.startswith(r + " ") for x in xs)
 
 
@@ -248,6 +263,19 @@ def test_surprising_rejection_rereads_the_hands_and_moves_on(text_engine):
     i = cmds.index("take pen 1 from shelf 1")
     assert room.sent[i][1] == "Nothing happens." and cmds[i + 1] == "inventory"  # the monitor's recovery
     assert cmds.count("take pen 1 from shelf 1") == 1
+
+
+def test_floor_lamp_found_by_looking_around(text_engine):
+    """A floor lamp is on no receptacle: the text names it only after a look ("Next to it, you see ...")."""
+    room = Room(spots={"desk 1": "d", "sidetable 1": "t", "sidetable 2": "t", "bed 1": "b", "dresser 1": "r"},
+                contents={"desk 1": ["pen 1"], "sidetable 1": [], "sidetable 2": [], "bed 1": [], "dresser 1": []},
+                floor={"t": ["floorlamp 1"]}, task="look at pen under the floorlamp.", goal=("pen", "floorlamp"))
+    play(text_engine, room)
+    assert room.won, room.sent
+    cmds = [c for c, _ in room.sent]
+    assert cmds[-1] == "use floorlamp 1" and cmds[-2] == "look"
+    assert cmds.count("look") <= 3  # one look per spot, the likely spots (side tables) first
+    assert not [c for c, out in room.sent if out == "Nothing happens."]
 
 
 def test_rejections_are_counted_in_the_belief_state(text_engine):
