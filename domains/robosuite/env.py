@@ -27,7 +27,9 @@ from .skills import Controller
 from .tasks import CONTROLLER, ENV_KWARGS, HORIZON, MAX_SEED, ROBOT, TASKS
 
 _CACHE: "OrderedDict[str, Any]" = OrderedDict()
-CACHE_SIZE = 16
+#: environments kept per process (a bank runs its tasks one after the other, so two suffice;
+#: each holds a MuJoCo model and its data, and many of them exhaust a worker's memory)
+CACHE_SIZE = 2
 
 
 def robosuite_module():
@@ -56,15 +58,34 @@ def raw_env(task: str) -> Any:
     suite = robosuite_module()
     from robosuite.controllers import load_composite_controller_config
 
-    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-        warnings.simplefilter("ignore")
-        config = load_composite_controller_config(controller=CONTROLLER, robot=ROBOT)
-        env = suite.make(TASKS[task], robots=ROBOT, controller_configs=config, seed=0, **ENV_KWARGS)
+    def build():
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore")
+            config = load_composite_controller_config(controller=CONTROLLER, robot=ROBOT)
+            return suite.make(TASKS[task], robots=ROBOT, controller_configs=config, seed=0, **ENV_KWARGS)
+
+    try:
+        env = build()
+    except ValueError as e:  # MuJoCo could not allocate its data: free the cached models once, retry
+        if "allocate" not in str(e):
+            raise
+        clear_cache()
+        env = build()
     _CACHE[task] = env
     while len(_CACHE) > CACHE_SIZE:
         _, old = _CACHE.popitem(last=False)
         old.close()
     return env
+
+
+def clear_cache() -> None:
+    """Close every environment this process keeps."""
+    import gc
+
+    while _CACHE:
+        _, old = _CACHE.popitem(last=False)
+        old.close()
+    gc.collect()
 
 
 def check_seed(seed: Any) -> int:
