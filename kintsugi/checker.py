@@ -15,6 +15,10 @@ from .errors import Diagnostic, KBTypeError, SourceCache, Span
 
 #: predicates the engine provides without a declaration
 BUILTIN_FIELDS = {"did": ("any",)}
+#: derived predicates the compiler defines: ``failed_effect(Op)`` holds when the previous
+#: decision was operator ``Op`` and one of its ``eff`` literals does not hold now (L3)
+BUILTIN_DERIVED = {"failed_effect": ("any",)}
+BUILTIN_DERIVED_KEY = "L3.builtin.failed_effect"
 TEMPLATE_RE = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 
 
@@ -83,6 +87,7 @@ class Checker:
         self.sigs: dict[str, Signature] = {
             n: Signature(n, t, "builtin", f"L0.field.{n}") for n, t in BUILTIN_FIELDS.items()
         }
+        self.sigs.update({n: Signature(n, t, "effect", BUILTIN_DERIVED_KEY) for n, t in BUILTIN_DERIVED.items()})
         self.thresholds: dict[str, int] = {}
         self.objects: dict[str, str] = {}
         self.skills: dict[str, ir.Skill] = {}
@@ -611,8 +616,14 @@ class Checker:
             out = edges.setdefault(pred, [])
             for c in clauses:
                 for lit, neg in _body_deps(c.body):
-                    if lit.atom.pred in self.clauses_of:
+                    if lit.atom.pred in self.clauses_of or lit.atom.pred in BUILTIN_DERIVED:
                         out.append((lit.atom.pred, neg, lit))
+        # failed_effect(Op) is compiled from every operator's effects, through negation
+        effect_deps = edges.setdefault("failed_effect", [])
+        for op in self.operators.values():
+            for lit in op.eff:
+                if isinstance(lit, ir.AtomLit) and lit.atom.pred in self.clauses_of:
+                    effect_deps.append((lit.atom.pred, True, lit))
         index: dict[str, int] = {}
         low: dict[str, int] = {}
         stack: list[str] = []
@@ -783,6 +794,8 @@ class Checker:
 
     def reachability(self) -> None:
         derivable = {n for n, s in self.sigs.items() if s.kind in ("raw", "builtin")}
+        if any(op.eff for op in self.operators.values()):
+            derivable |= set(BUILTIN_DERIVED)
         derivable |= {n for n, cl in self.clauses_of.items() if cl}
         for r in list(self.rules.values()) + list(self.recoveries.values()):
             self.key = r.key

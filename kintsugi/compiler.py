@@ -10,7 +10,11 @@ Internal predicates start with ``k_``:
   task step) proposes ``Action`` executed through its skill with ``SkillArgs``;
 * ``k_trig(M)`` monitor ``M`` triggered; ``k_supp(M)`` a protected rule fired;
 * ``k_task(T, Args)``, ``k_tdone(T, Args)``, ``k_sdone(T, S, Args)``, ``k_cur(T, S, Args)``
-  and ``k_on(T, S)`` for L7 task schemas.
+  and ``k_on(T, S)`` for L7 task schemas;
+* ``k_efail(Op, I, Args)`` the previous decision was operator ``Op`` with ``Args`` and its
+  ``I``-th effect literal does not hold in this state (``k_eok`` is the existential helper
+  for effects with variables bound by ``pre``); ``failed_effect(Op)`` is the builtin
+  predicate monitors read.
 """
 
 from __future__ import annotations
@@ -184,6 +188,7 @@ class Compiler:
             if isinstance(e, ir.Relation):
                 for cl in e.clauses:
                     self.add(cl.head, cl.body, e.key, cl.span, "relation")
+        self.effects()
         # rules (gated by task steps when a step names them)
         for r in c.rules.values():
             gates = c.gated.get(r.name)
@@ -272,6 +277,39 @@ class Compiler:
             )
         return self.prog
 
+
+    # ---------------------------------------------------------- L3 effect checks
+    def effects(self) -> None:
+        """Check the previous decision's operator effects against this state (see module doc)."""
+        for op in self.c.operators.values():
+            if not op.eff:
+                continue
+            opc = ir.Const(op.name)
+            params = tuple(ir.Var(p.var) for p in op.params)
+            did = ir.AtomLit(ir.Atom("did", (action_term(ir.Action(op.name, params)),)), prev=True)
+            targs = args_term(params)
+            names = {p.var for p in op.params}
+            for i, lit in enumerate(op.eff):
+                if not isinstance(lit, ir.AtomLit):
+                    continue
+                head = ir.Atom("k_efail", (opc, ir.Int(i), targs))
+                plain = ir.AtomLit(lit.atom)
+                extra = {v.name for v in _lit_vars(plain)} - names
+                if lit.negated:
+                    self.add(head, [did, plain], op.key, op.span, "effect")
+                elif not extra:
+                    self.add(head, [did, ir.AtomLit(lit.atom, negated=True)], op.key, op.span, "effect")
+                else:
+                    ok = ir.Atom("k_eok", (opc, ir.Int(i), targs))
+                    self.add(ok, [did, plain], op.key, op.span, "effect")
+                    self.add(head, [did, ir.AtomLit(ok, negated=True)], op.key, op.span, "effect")
+            self.add(
+                ir.Atom("failed_effect", (opc,)),
+                [_lit("k_efail", opc, ir.Var("_"), ir.Var("_"))],
+                op.key,
+                op.span,
+                "effect",
+            )
 
     # ---------------------------------------------------------- rules as data
     def templates(self) -> None:

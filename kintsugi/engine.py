@@ -25,7 +25,7 @@ import clingo
 import clingo.ast
 
 from . import ir
-from .checker import Checked, check
+from .checker import BUILTIN_DERIVED_KEY, Checked, check
 from .compiler import Candidate, Program, compile_kb
 from .domain import PrimitiveCall
 from .errors import EngineError, StateError
@@ -149,6 +149,8 @@ class Decision:
     fired: tuple[tuple[str, str, int], ...] = ()
     fields: tuple[tuple, ...] = ()
     action_fact: tuple | None = None
+    #: L3: the previous decision's effect literals that do not hold in this state ("op: lit")
+    failed_effects: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         return {
@@ -164,6 +166,7 @@ class Decision:
             "trace": self.trace.to_dict() if self.trace else None,
             "why_not": [w.to_dict() for w in self.why_not],
             "fired": [{"key": k, "action": a, "priority": p} for k, a, p in self.fired],
+            "failed_effects": list(self.failed_effects),
         }
 
     def render(self) -> str:
@@ -176,7 +179,7 @@ def trace_within_kb(decision: Decision, kb: ir.KB) -> list[str]:
     """``Trace(a) ⊆ K``: every trace node names an entry of the KB (or the built-in ``did`` field).
 
     Returns the offending node texts (empty when the trace is contained in the KB)."""
-    keys = set(kb.keys()) | {"L0.field.did"}
+    keys = set(kb.keys()) | {"L0.field.did", BUILTIN_DERIVED_KEY}
     bad = []
     if decision.trace is not None:
         for node in decision.trace.walk():
@@ -308,6 +311,7 @@ class Engine:
         for name in self.persisted:
             arity = len(self.checked.signatures[name].types)
             fields.extend(self._fact(s) for s in model.lookup(name, arity))
+        failed_effects = self._failed_effects(model)
         tasks = {tuple(s.arguments) for s in model.lookup("k_task", 2)}
         tdone = {tuple(s.arguments) for s in model.lookup("k_tdone", 2)}
         prover = Prover(self.by_head, model, self.fact_keys, self.field_keys, self.derived_keys)
@@ -319,7 +323,7 @@ class Engine:
         if not winners:
             status = "done" if tasks and tasks <= tdone else "none"
             wn = self._why_not(model, None, prover)
-            return Decision(status, why_not=wn, fired=fired_view, fields=tuple(sorted(fields, key=str)))
+            return Decision(status, why_not=wn, fired=fired_view, fields=tuple(sorted(fields, key=str)), failed_effects=failed_effects)
         # k_win holds the best-ranked candidate's instances, sorted in clingo's symbol order
         cand, action, skill_args = winners[0]
         atom = clingo.Function("k_fires", [clingo.Number(cand.index), action, skill_args])
@@ -359,6 +363,7 @@ class Engine:
             fired=fired_view,
             fields=tuple(sorted(fields, key=str)),
             action_fact=action_fact,
+            failed_effects=failed_effects,
         )
 
     def _fact(self, s: clingo.Symbol) -> tuple:
@@ -407,6 +412,20 @@ class Engine:
             if isinstance(lit, ir.AtomLit):
                 out.append(("not " if lit.negated else "") + partial_text(lit.atom, act_sub))
         return tuple(out)
+
+    def _failed_effects(self, model: Model) -> tuple[str, ...]:
+        """``k_efail(Op, I, Args)`` atoms as ``op(args): literal`` texts, sorted."""
+        out = []
+        for s in model.lookup("k_efail", 3):
+            op = self.checked.operators.get(s.arguments[0].name)
+            if op is None:  # pragma: no cover - the compiler only emits declared operators
+                continue
+            lit = op.eff[s.arguments[1].number]
+            args = list(s.arguments[2].arguments) if s.arguments[2].name == "k_args" else []
+            sub = {p.var: a for p, a in zip(op.params, args)}
+            act = f"{op.name}({', '.join(str(a) for a in args)})" if args else op.name
+            out.append(f"{act}: {'not ' if lit.negated else ''}{partial_text(lit.atom, sub)}")
+        return tuple(sorted(out))
 
     def _why_not(self, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
         from .whynot import why_not

@@ -32,6 +32,8 @@ class EpisodeRecord:
     invalid_actions: int = 0
     recovery_firings: int = 0
     no_action: bool = False
+    #: L3: steps whose operator effects did not hold in the next state (expectation failures)
+    effect_failures: int = 0
     wall_s: float = 0.0
     engine_s: float = 0.0
     env_s: float = 0.0
@@ -90,6 +92,9 @@ def run_episode(
                 folder.mkdir(parents=True, exist_ok=True)
                 saved = {**state.to_json(), "decision": {"status": decision.status, "action": decision.action, "rule_key": decision.rule_key, "calls": [c.render() for c in decision.calls]}}
                 (folder / f"step_{step:03d}.json").write_text(json.dumps(saved, indent=1) + "\n", encoding="utf-8")
+            if decision.failed_effects and steps:  # the previous step's expectation failed
+                steps[-1][1]["effect_failed"] = list(decision.failed_effects)
+                rec.effect_failures += 1
             steps.append((state, entry))
             if decision.status != "action":
                 rec.no_action = decision.status == "none"
