@@ -7,6 +7,8 @@ this picks, per failed episode, the steps that matter:
 * ``last_progress``: the last step whose observation held a fact never seen before in the
   episode (after it the policy made no progress);
 * ``invalid``: the first and the last action the environment reported as having no effect;
+* ``effect``: the decision right after the first step whose operator effects did not hold
+  (L3: the state where a monitor on ``failed_effect`` would act);
 * ``monitor``: the first step a monitor or recovery rule fired;
 * ``progress``: a few earlier decisions whose next observation held something new. These
   went right; an edit that changes them is suspect (the search editor scores it down).
@@ -33,7 +35,7 @@ class FailurePoint:
     episode_id: str
     family: str
     step: int
-    reason: str  # last | last_progress | invalid | monitor | progress (a decision that made progress: keep it)
+    reason: str  # last | last_progress | invalid | effect | monitor | progress (a decision that made progress: keep it)
     status: str
     rule: str | None
     action: str | None
@@ -41,7 +43,7 @@ class FailurePoint:
     prev: tuple
 
     def __post_init__(self) -> None:
-        if self.reason not in ("last", "last_progress", "invalid", "monitor", "progress"):
+        if self.reason not in ("last", "last_progress", "invalid", "effect", "monitor", "progress"):
             raise ValueError(f"unknown failure-point reason {self.reason!r}")
 
     def to_json(self) -> dict:
@@ -81,6 +83,9 @@ def episode_points(rec: EpisodeRecord, limit: int = MAX_POINTS, progress: int = 
     invalid = [i for i, s in enumerate(log) if s.get("invalid")]
     if invalid:
         picks += [(invalid[0], "invalid"), (invalid[-1], "invalid")]
+    effect = [i + 1 for i, s in enumerate(log) if s.get("effect_failed") and i + 1 < len(log)]
+    if effect:
+        picks.append((effect[0], "effect"))
     monitor = [i for i, s in enumerate(log) if str(s.get("rule") or "").startswith("L5.")]
     if monitor:
         picks.append((monitor[0], "monitor"))

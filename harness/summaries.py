@@ -25,6 +25,8 @@ def layer_hint(rec: EpisodeRecord) -> str:
         return "L4 (no rule applies in the final state: a policy rule or its predicate is missing)"
     if last.get("status") == "done":
         return "L7 (a task schema says done but the environment did not signal success)"
+    if getattr(rec, "effect_failures", 0):
+        return f"L3 (operator effects did not hold after {rec.effect_failures} step(s): an `eff`, a precondition or the skill binding is wrong)"
     actions = [s.get("action") for s in log if s.get("action")]
     if actions and Counter(actions).most_common(1)[0][1] >= max(4, len(actions) // 2):
         return "L5/L4 (the same action repeats: a loop; a monitor with recovery or a guard is missing)"
@@ -60,6 +62,8 @@ def episode_summary(rec: EpisodeRecord) -> str:
             continue
         fb = json.dumps(s.get("feedback", ""))[:160]
         lines.append(f"  step {s['step']}: {s.get('status')} rule={s.get('rule')} action={s.get('action')} feedback(data)={fb}")
+        if s.get("effect_failed"):
+            lines.append(f"    expected effect did not hold: {'; '.join(s['effect_failed'][:6])}")
     if log:
         decisive = log[-1]
         true, false = _true_false(decisive.get("trace"))

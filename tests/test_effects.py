@@ -182,3 +182,30 @@ def test_runner_without_l3_counts_nothing():
     rec = run_episode(ablated, _BoxDomain(), EpisodeSpec("box", "one", "box-0", 10), save_traces="all", budgets=None)
     assert rec.success and rec.effect_failures == 0
     assert [s.get("action") for s in rec.steps_log] == ["open(b1)", "open(b1)", "take(b1)"]
+
+
+# ------------------------------------------------------------------ what editors read
+
+
+class _NeverOpens(_StickyEnv):
+    def execute(self, calls) -> StepResult:
+        return StepResult(self.obs(), 0.0, False, False)
+
+
+class _StuckDomain(_BoxDomain):
+    def make_env(self, spec):
+        return _NeverOpens()
+
+
+def test_failure_summaries_and_points_show_effect_failures():
+    from harness.evidence import episode_points
+    from harness.summaries import episode_summary, layer_hint
+
+    plain = Engine(kb_from_text(BOX.replace("monitor open_failed", "// monitor open_failed"), "nomon.kb"))
+    rec = run_episode(plain, _StuckDomain(), EpisodeSpec("box", "one", "box-0", 4), budgets=None)
+    assert not rec.success and rec.effect_failures == 3  # the 4th step's effect is never observed
+    assert layer_hint(rec).startswith("L3 (operator effects did not hold after 3 step(s)")
+    text = episode_summary(rec)
+    assert "expected effect did not hold: open(b1): is_open(b1); open(b1): not shut(b1)" in text
+    points = episode_points(rec)
+    assert [p.step for p in points if p.reason == "effect"] == [1]

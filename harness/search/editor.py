@@ -205,7 +205,7 @@ class SearchEditor(Editor):
 
 def _spread(points: list[FailurePoint], n: int) -> list[FailurePoint]:
     """At most n points, round-robin over episodes: each episode's last progress first, then its last step, ..."""
-    order = {"last_progress": 0, "last": 1, "invalid": 2, "monitor": 3}
+    order = {"last_progress": 0, "last": 1, "invalid": 2, "effect": 2, "monitor": 3}
     by_ep: dict[str, list[FailurePoint]] = {}
     for p in points:
         by_ep.setdefault(p.episode_id, []).append(p)
