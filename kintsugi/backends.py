@@ -380,11 +380,11 @@ def ray_init(cfg: BackendConfig):
     except ImportError:
         raise DomainError("the ray backend needs Ray: pip install -e '.[ray]'") from None
     if not ray.is_initialized():
-        env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
-        kw: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR", runtime_env={"env_vars": env} if env else None)
+        kw: dict[str, Any] = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
         try:
-            if cfg.ray_address:
-                ray.init(address=cfg.ray_address, **kw)
+            if cfg.ray_address:  # a local instance's workers inherit this environment; a cluster's get these
+                env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
+                ray.init(address=cfg.ray_address, runtime_env={"env_vars": env} if env else None, **kw)
             else:
                 ray.init(num_cpus=cfg.workers, **kw)
         except (ConnectionError, RuntimeError, ValueError) as e:
