@@ -139,6 +139,12 @@ def cmd_ablate(args) -> int:
     if len(variants) == 1:
         variants += [(f"-{l}", l, ()) for l in ("L0", "L1", "L2", "L3", "L4", "L5", "L7") if any(e.layer == l for e in kb.entries)]
     rows = []
+    collected = None
+    if args.readouts:
+        from .engine import Engine
+        from .readouts import collect
+
+        collected = collect(domain, specs, Engine(kb), stress_episodes=args.stress_episodes)
     with tempfile.TemporaryDirectory() as tmp:
         for label, layer, keys in variants:
             variant = kb if layer is None and not keys else ablate(kb, layer, keys)
@@ -154,12 +160,22 @@ def cmd_ablate(args) -> int:
             recs = run_bank(args.domain, specs, str(path), progress=not args.no_progress, label=label, backend=BackendConfig.from_args(args))
             s = summarize(recs, wall_s=time.perf_counter() - t0)
             rows.append({"variant": label, **{k: s[k] for k in ("solved", "total", "success_rate", "mean_steps")}})
-    print(f"{'variant':<36} {'solved':>8} {'rate':>7} {'mean steps':>10}")
+            if collected is not None:
+                from .engine import Engine
+                from .readouts import readouts
+
+                rows[-1]["effect_failures"] = sum(r.effect_failures for r in recs)
+                rows[-1].update(readouts(Engine(variant), domain, collected).to_json())
+    extra = ("query", "plan", "effect", "stress") if collected is not None else ()
+    head = "".join(f" {k:>11}" for k in extra) + (f" {'eff.fail':>8}" if extra else "")
+    print(f"{'variant':<36} {'solved':>8} {'rate':>7} {'mean steps':>10}{head}")
     for r in rows:
         if r["solved"] is None:
             print(f"{r['variant']:<36} {'n/a':>8} {'':>7} {'(does not type-check)':>10}")
             continue
-        print(f"{r['variant']:<36} {r['solved']:>4}/{r['total']:<4} {100 * r['success_rate']:>6.1f}% {str(r['mean_steps']):>10}")
+        cols = "".join(f" {('n/a' if r.get(k) is None else str(r[k]['passed']) + '/' + str(r[k]['total'])):>11}" for k in extra)
+        cols += f" {r.get('effect_failures', 0):>8}" if extra else ""
+        print(f"{r['variant']:<36} {r['solved']:>4}/{r['total']:<4} {100 * r['success_rate']:>6.1f}% {str(r['mean_steps']):>10}{cols}")
     if args.json == "-":
         print(json.dumps(rows, indent=2))
     elif args.json:
@@ -263,6 +279,8 @@ def register(add) -> None:
     _common(sp)
     sp.add_argument("--layer", action="append", help="layer to remove (repeatable): L0 L1 L2 L3 L4 L5 L7")
     sp.add_argument("--component", action="append", help="entry key or key prefix to empty, e.g. L2.relation.spatial_prior")
+    sp.add_argument("--readouts", action="store_true", help="also the query, plan, effect and stress readouts of every variant (kintsugi.readouts)")
+    sp.add_argument("--stress-episodes", type=int, default=3, help="episodes the stress probe replays with an invalid command injected (default 3)")
     add("domains", "list the registered domains and their banks", cmd_domains)
     sp = add("episodes", "print every episode of a bank as its domain describes it (specs, initial states, goals)", cmd_episodes)
     sp.add_argument("--domain", required=True, help="domain name (see `kintsugi domains`)")

@@ -8,7 +8,7 @@ from typing import Any, Mapping
 from kintsugi.domain import BankOptions, Domain, EpisodeSpec, Observation, PrimitiveCall, Split, StepResult, repo_kb
 from kintsugi.errors import DomainError
 
-from .world import KitchenWorld
+from .world import OPENABLE, RECEPTACLES, KitchenWorld
 
 HORIZON = 30
 BANK_RE = re.compile(r"seed:(\d+)-(\d+)\Z")
@@ -43,6 +43,22 @@ class KitchenEnv:
             text.append(msg)
         won = self.world.won()
         return StepResult(Observation(tuple(facts), " ".join(text)), float(won), won, won, invalid, " ".join(text))
+
+    def ground_truth(self) -> list[tuple[str, tuple, bool]]:
+        """The world's own state as ``(pred, args_prefix, truth)`` items, for the ablation
+        query readout (:mod:`kintsugi.readouts`); the policy never sees it."""
+        w = self.world
+        if w is None:
+            return []
+        out: list[tuple[str, tuple, bool]] = [("at", (r,), w.at == r) for r in sorted(RECEPTACLES)]
+        out += [("held", (o,), w.holding == o) for o in sorted(w.obj_type)]
+        out.append(("hands_free", (), w.holding is None))
+        out.append(("goal", (w.kind, w.target_type, w.destination), True))
+        if w.at is not None and RECEPTACLES[w.at] in OPENABLE:
+            out.append(("is_open", (w.at,), w.at not in w.closed))
+        if w.holding is not None and w.kind != "place":
+            out.append(("processed", (w.holding,), w.holding in (w.hot if w.kind == "heat" else w.clean)))
+        return out
 
     def close(self) -> None:
         self.world = None
