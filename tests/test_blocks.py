@@ -157,3 +157,22 @@ def test_skill_calls_become_float32_actions(domain):
     env.reset()
     with pytest.raises(DomainError):
         env.execute((PrimitiveCall("fly", (1,)),))
+
+
+def test_no_room_on_the_table_stacks_aside(domain, engine):
+    """Five single blocks 0.16 apart in y leave no spot > 0.09 from all of them: the held
+    block that belongs on the table goes onto a misplaced clear block instead."""
+    model = domain.model
+    d = {f"block{i}": dict(pose_x=1.35, pose_y=0.42 + 0.16 * i, pose_z=0.2225, held=0.0, color_r=0.5, color_g=0.5, color_b=0.5) for i in range(5)}
+    d["block5"] = dict(pose_x=W.f32(1.35), pose_y=W.f32(0.58), pose_z=0.7, held=1.0, color_r=0.5, color_g=0.5, color_b=0.5)
+    d["robby"] = dict(pose_x=W.f32(1.35), pose_y=0.75, pose_z=W.f32(0.7), fingers=0.0)
+    state = W.step(W.copy_state(d), [1.35, 0.5, 0.2225, 1.0])
+    assert state == d  # no spot on the table: upstream refuses the put
+    from kintsugi.domains.predicators.blocks.env import to_atoms, to_state
+
+    goal = to_atoms([("On", "block0", "block1"), ("OnTable", "block1"), ("OnTable", "block2"), ("OnTable", "block3"), ("OnTable", "block4"), ("OnTable", "block5")])
+    s = to_state(d)
+    dec = engine.decide(EState.of(model.s0_facts(s, goal)), trace=False)
+    assert dec.rule_key == "L4.rule.StackAside" and dec.action == "stack(block5,block0)"
+    nxt = model.transition(s, model.action_from_calls(dec.calls, s))
+    assert model.holds(common.GroundAtom("On", (("block5", "block"), ("block0", "block"))), nxt)
