@@ -1,11 +1,19 @@
 """The executor: ``Engine(kb).decide(state) -> Decision(action, rule_key, trace)``.
 
-One call per state. The compiled program is parsed into clingo's AST once; each
-decision grounds it together with the state facts in a fresh ``clingo.Control``
-(stratified programs are fully evaluated by the grounder, so solving is trivial),
-reads the candidate actions ``k_fires/3`` and picks the winner in Python:
-priority (higher first), then declaration order, then action arguments (clingo's
-symbol order), then skill arguments. The proof tree is built for the winner only.
+One call per state. A decision is taken on one of two paths that give the same
+model of the compiled program:
+
+* the fast path (:mod:`kintsugi.fastpath`, the default): the compiled clauses
+  evaluated in Python, candidates tried in rank order, the static part computed once
+  per engine, components that read state memoised on their inputs;
+* the fresh solve (:meth:`Engine.solve`, used for why-not requests, for states the
+  fast path does not model, and always with ``Engine(fast=False)``): the program,
+  parsed into clingo's AST once, grounded with the state facts in a fresh
+  ``clingo.Control`` (stratified programs are fully evaluated by the grounder).
+
+Either way the winner is read from ``k_win/3``: priority (higher first), then
+declaration order, then action arguments (clingo's symbol order), then skill
+arguments. The proof tree is built for the winner only, by the same code on both paths.
 
 Decisions are cached on the exact frozen state (raw facts + previous-step fields),
 so a repeated symbolic state costs a dictionary lookup.
