@@ -176,3 +176,12 @@ def test_no_room_on_the_table_stacks_aside(domain, engine):
     assert dec.rule_key == "L4.rule.StackAside" and dec.action == "stack(block5,block0)"
     nxt = model.transition(s, model.action_from_calls(dec.calls, s))
     assert model.holds(common.GroundAtom("On", (("block5", "block"), ("block0", "block"))), nxt)
+
+
+@pytest.mark.slow
+def test_every_test_task_is_solved(domain):
+    from kintsugi.runner import run_bank
+
+    specs = domain.episodes("test")
+    recs = run_bank("blocks", specs, domain.default_kb(), workers=1, progress=False)
+    assert sum(r.success for r in recs) == len(specs) == 500

@@ -155,3 +155,12 @@ def test_banks(domain):
     assert len(domain.episodes("test")) == 500
     assert [len(domain.task_of(s).init.names("obj")) for s in domain.episodes("seed:0")[:4]] == [3, 4, 3, 4]
     assert [len(t.init.names("obj")) for t in domain.tasks("train", 0)[:2]] == [2, 3]
+
+
+@pytest.mark.slow
+def test_every_test_task_is_solved(domain):
+    from kintsugi.runner import run_bank
+
+    specs = domain.episodes("test")
+    recs = run_bank("painting", specs, domain.default_kb(), workers=1, progress=False)
+    assert sum(r.success for r in recs) == len(specs) == 500
