@@ -67,22 +67,29 @@ HELPERS = {"_arith": _arith, "_cmp": _cmp, "_const": _const, "_func": _func, "_n
 
 
 class _Clause:
-    __slots__ = ("head", "plan", "key", "fn")
+    __slots__ = ("head", "plan", "key", "fn", "_atom")
 
     def __init__(self, c: CClause) -> None:
         self.key = (c.head.pred, c.head.arity)
         self.plan = Plan(c.body, set(), _clause_vars(c))
         self.head = tuple(term_fn(a) for a in c.head.args)
-        try:
-            self.fn = compile_clause(c.head, self.plan.order, HELPERS) if COMPILE else None
-        except NoCode:
-            self.fn = None
+        self._atom = c.head
+        self.fn: Any = _LATER if COMPILE else None  # written on first use (engine start stays cheap)
 
     def heads(self, ev: "Evaluation") -> list[tuple]:
         """The clause's head tuples in this evaluation (undefined instances dropped)."""
-        if self.fn is not None:
-            return self.fn(ev)
+        fn = self.fn
+        if fn is _LATER:
+            try:
+                fn = self.fn = compile_clause(self._atom, self.plan.order, HELPERS)
+            except NoCode:
+                fn = self.fn = None
+        if fn is not None:
+            return fn(ev)
         return [v for v in [tuple([f(env) for f in self.head]) for env in self.plan.run(ev, {})] if None not in v]
+
+
+_LATER = object()
 
 
 def _clause_vars(c: CClause) -> set[str]:
