@@ -185,3 +185,22 @@ def test_every_test_task_is_solved(domain):
     specs = domain.episodes("test")
     recs = run_bank("blocks", specs, domain.default_kb(), workers=1, progress=False)
     assert sum(r.success for r in recs) == len(specs) == 500
+
+
+def test_kb_atoms_agree_along_kb_rollouts(domain, engine):
+    """Beyond the fixture states: every state the KB policy itself visits on a few tasks."""
+    model, seen = domain.model, 0
+    for spec in domain.episodes("seed:2")[:4]:
+        env = domain.make_env(spec)
+        obs, prev = env.reset(), ()
+        for _ in range(40):
+            assert kb_atoms(engine, model, env.state) == model.abstract(env.state)
+            seen += 1
+            d = engine.decide(EState.of(obs.facts, prev), trace=False)
+            r = env.execute(d.calls)
+            obs, prev = r.observation, d.fields
+            if r.done:
+                assert r.success
+                assert kb_atoms(engine, model, env.state) == model.abstract(env.state)
+                break
+    assert seen >= 20
