@@ -7,6 +7,7 @@ import os
 import sys
 
 from . import commands, commands_edit, commands_kb, commands_report, commands_trace, errors
+from .engine import ENGINE_CHOICES, ENGINE_ENV
 from .errors import KintsugiError
 
 EPILOG = "exit codes:\n" + "\n".join(f"  {code:>3}  {text}" for code, text in errors.EXIT_CODES.items())
@@ -32,6 +33,10 @@ COMMAND_GROUPS = (
 )
 
 
+#: the commands that decide states, and so take ``--engine``
+DECIDING_COMMANDS = ("solve", "run", "ablate", "verify", "gate", "evolve", "repair", "episodes")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="kintsugi",
@@ -45,6 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
     def add(name: str, help: str, func):
         sp = sub.add_parser(name, help=help, description=help, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
         sp.set_defaults(func=func)
+        if name in DECIDING_COMMANDS:
+            sp.add_argument(
+                "--engine", choices=ENGINE_CHOICES,
+                help="decision path: fast (default: the compiled program evaluated in Python, clingo where it does not apply)"
+                " or clingo (a fresh clingo solve for every decision); also $KINTSUGI_ENGINE",
+            )
         return sp
 
     for register in COMMAND_GROUPS:
@@ -56,6 +67,9 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = os.environ.get(ENGINE_ENV)
+    if getattr(args, "engine", None):
+        os.environ[ENGINE_ENV] = args.engine  # worker processes inherit it
     try:
         return int(args.func(args) or 0)
     except KintsugiError as e:
@@ -66,6 +80,12 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    finally:
+        if getattr(args, "engine", None):
+            if previous is None:
+                os.environ.pop(ENGINE_ENV, None)
+            else:
+                os.environ[ENGINE_ENV] = previous
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -202,10 +202,33 @@ def trace_within_kb(decision: Decision, kb: ir.KB) -> list[str]:
 # ------------------------------------------------------------------ engine
 
 
-class Engine:
-    """Compiled KB ready to decide. Construct with :meth:`from_file` or from a KB object."""
+#: ``KINTSUGI_ENGINE=clingo`` makes every engine of the process (and of its workers) take the
+#: fresh clingo solve for every decision; ``fast`` (the default) takes the fast path where it
+#: applies. ``kintsugi <command> --engine clingo|fast`` sets it.
+ENGINE_ENV = "KINTSUGI_ENGINE"
+ENGINE_CHOICES = ("fast", "clingo")
 
-    def __init__(self, kb: ir.KB | Checked, *, cache_size: int = CACHE_SIZE, fast: bool = True):
+
+def default_fast() -> bool:
+    """Whether new engines use the fast path, from ``$KINTSUGI_ENGINE`` (default ``fast``)."""
+    import os
+
+    value = os.environ.get(ENGINE_ENV, "fast").strip().lower() or "fast"
+    if value not in ENGINE_CHOICES:
+        raise EngineError(f"{ENGINE_ENV}={value!r}: choose one of {', '.join(ENGINE_CHOICES)}")
+    return value == "fast"
+
+
+class Engine:
+    """Compiled KB ready to decide. Construct with :meth:`from_file` or from a KB object.
+
+    ``fast=None`` (the default) follows ``$KINTSUGI_ENGINE``; ``fast=False`` decides every
+    state with a fresh clingo solve.
+    """
+
+    def __init__(self, kb: ir.KB | Checked, *, cache_size: int = CACHE_SIZE, fast: bool | None = None):
+        if fast is None:
+            fast = default_fast()
         self.checked = kb if isinstance(kb, Checked) else check(kb)
         self.kb = self.checked.kb
         self.program: Program = compile_kb(self.checked)
