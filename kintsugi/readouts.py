@@ -140,10 +140,22 @@ def query_readout(engine: Engine, col: Collected) -> Readout | None:
     return Readout(passed, len(col.truths))
 
 
+def _model(engine: Engine, state: State):
+    """The state's model: the fast path when it covers the program, else a fresh solve."""
+    from .fastpath import Unsupported
+
+    if engine.fast is not None:
+        try:
+            return engine.fast.model(state)
+        except Unsupported:
+            pass
+    return engine.solve(state)
+
+
 def _atoms(engine: Engine, state: State) -> dict[str, list[tuple]]:
     from .engine import symbol_to_fact
 
-    model = engine.solve(state)
+    model = _model(engine, state)
     out: dict[str, list[tuple]] = {}
     for name, sig in engine.checked.signatures.items():
         out[name] = [symbol_to_fact(s)[1:] for s in model.lookup(name, len(sig.types))]
@@ -155,7 +167,7 @@ def plan_readout(engine: Engine, col: Collected) -> Readout | None:
         return None
     passed = 0
     for _eid, state in col.first_states:
-        model = engine.solve(_restrict(engine, state))
+        model = _model(engine, _restrict(engine, state))
         active = {str(s.arguments[0]) for s in model.lookup("k_task", 2)}
         current = {str(s.arguments[0]) for s in model.lookup("k_cur", 3)}
         passed += int(bool(active & current))

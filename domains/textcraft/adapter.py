@@ -84,7 +84,7 @@ from kintsugi.domain import (
     repo_kb,
 )
 
-from .tokenizer import FAILURE_PREDICATES, tokenize_feedback, tokenize_initial
+from .tokenizer import FAILURE_PREDICATES, item_name, tokenize_feedback, tokenize_initial
 
 try:  # the engine's error hierarchy
     from kintsugi.errors import DomainError
@@ -379,6 +379,18 @@ class TextCraftEnv:
             invalid=invalid,
             feedback=text,
         )
+
+    def ground_truth(self) -> list[tuple[str, tuple, bool]]:
+        """The game's own inventory as ``(pred, args_prefix, truth)`` items, for the ablation
+        query readout (:mod:`kintsugi.readouts`); the policy never sees it."""
+        if self.game is None:
+            return []
+        inv = {item_name(k): int(n) for k, n in self.game.inventory.items() if int(n) > 0}
+        out: list[tuple[str, tuple, bool]] = [("have", (k, n), True) for k, n in sorted(inv.items())]
+        goal = self.spec.params.get("goal")
+        if isinstance(goal, str) and item_name(goal) not in inv:
+            out.append(("have", (item_name(goal),), False))
+        return out
 
     def close(self) -> None:
         self.game = None
