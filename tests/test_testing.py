@@ -105,3 +105,22 @@ def test_fixture_from_marker(kintsugi_kb):
 def test_fixture_indirect(kintsugi_kb, kb_loader, request):
     path = request.node.callspec.params["kintsugi_kb"]
     assert kintsugi_kb is kb_loader(path) and kintsugi_kb.kb.name == Path(path).stem
+
+
+# kb/textcraft/textcraft.kb is left out: states(kb) finds states (cyclic recipes) on which its
+# grounding does not terminate, which would hang this test; that is the KB's problem to fix
+@pytest.mark.parametrize("kb", ["kb/metaworld/metaworld.kb", "kb/alfworld/alfworld.kb"])
+def test_strategies_work_on_the_shipped_kbs(kb):
+    eng = Engine.from_file(ROOT / kb)
+
+    @settings(max_examples=10, deadline=None, database=None, derandomize=True)
+    @given(states(ROOT / kb), kbdiffs(ROOT / kb))
+    def run(state, diff):
+        eng.validate(state)
+        assert eng.decide(state).status in ("action", "none", "done")
+        try:
+            apply(eng.kb, diff)
+        except DiffError as e:
+            assert str(e)
+
+    run()
