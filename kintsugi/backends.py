@@ -260,7 +260,25 @@ def run_specs(
 _PRELOADED: dict[str, Any] = {}
 
 
+_PARENT_ENDS: set = set()  # the parent's ends of every worker pipe (a forked worker closes them)
+
+
+def _die_with_parent() -> None:
+    """Linux: the kernel SIGKILLs this worker when the process that started it dies."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover
+            pass
+
+
 def _local_main(conn, domain_name: str, kb_path: str, budgets: Budgets, episode_kw: dict | None) -> None:
+    _die_with_parent()
+    for end in list(_PARENT_ENDS):  # else a dead parent's pipe never reads as closed here
+        end.close()
+    _PARENT_ENDS.clear()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles ^C and stops its workers
     worker = EpisodeWorker(domain_name, kb_path, None, budgets, episode_kw, engine=_PRELOADED.get(kb_path))
     _PRELOADED.clear()
@@ -277,6 +295,7 @@ def _local_main(conn, domain_name: str, kb_path: str, budgets: Budgets, episode_
 class _Proc:
     def __init__(self, ctx, args):
         self.conn, child = ctx.Pipe()
+        _PARENT_ENDS.add(self.conn)
         self.proc = ctx.Process(target=_local_main, args=(child, *args), daemon=True)
         self.proc.start()
         child.close()
@@ -295,6 +314,7 @@ class _Proc:
         if self.proc.is_alive():
             os.kill(self.proc.pid, signal.SIGKILL)
             self.proc.join()
+        _PARENT_ENDS.discard(self.conn)
         self.conn.close()
 
     def how(self) -> str:

@@ -169,6 +169,27 @@ def _strip(path):
     return out
 
 
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = open(f"/proc/{d}/stat").read()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 def test_resume_finishes_an_interrupted_run(tmp_path, root):
     """A real run SIGKILLed mid-bank, resumed, equals an uninterrupted one."""
     env = dict(os.environ, LITELLM_LOCAL_MODEL_COST_MAP="True")
@@ -182,8 +203,13 @@ def test_resume_finishes_an_interrupted_run(tmp_path, root):
         if episodes.exists() and sum(1 for _ in open(episodes, encoding="utf-8")) >= 3:
             break
         time.sleep(0.005)
+    workers = _children(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.05)
+    assert workers and not any(_alive(w) for w in workers), "the killed run's workers outlived it"
     n_cut = sum(1 for _ in open(episodes, encoding="utf-8"))
     assert not (cut / "summary.json").exists() and 3 <= n_cut < 60, "the run was not interrupted mid-bank"
     r = subprocess.run([sys.executable, "-m", "kintsugi.cli", "run", "--resume", str(cut), "--no-progress", "--workers", "1"], env=env, cwd=root, capture_output=True, text=True)
