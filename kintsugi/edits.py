@@ -181,6 +181,10 @@ def _syntax(fn, diff: KBDiff, *args):
         ) from None
 
 
+#: id(base KB) -> (that KB, its unbounded-recursion warnings): a KB edited many times is checked once
+_BASE_WARNINGS: dict[int, tuple[ir.KB, set]] = {}
+
+
 def _refuse_unbounded(base: ir.KB, warnings, diff: KBDiff) -> None:
     """An edit may not introduce recursion that the grounder cannot finish (the checker's
     ``unbounded-recursion`` warning is an applier error for edits; warnings the KB already
@@ -188,10 +192,17 @@ def _refuse_unbounded(base: ir.KB, warnings, diff: KBDiff) -> None:
     new = [w for w in warnings if w.code == "unbounded-recursion"]
     if not new:
         return
-    try:
-        old = {(w.key, w.message) for w in check(base).warnings if w.code == "unbounded-recursion"}
-    except KBError:
-        old = set()
+    hit = _BASE_WARNINGS.get(id(base))
+    if hit is not None and hit[0] is base:
+        old = hit[1]
+    else:
+        try:
+            old = {(w.key, w.message) for w in check(base).warnings if w.code == "unbounded-recursion"}
+        except KBError:
+            old = set()
+        if len(_BASE_WARNINGS) > 16:
+            _BASE_WARNINGS.clear()
+        _BASE_WARNINGS[id(base)] = (base, old)
     added = [replace(w, severity="error") for w in new if (w.key, w.message) not in old]
     if added:
         body = "\n".join(w.render() for w in added)
