@@ -19,7 +19,8 @@ from __future__ import annotations
 
 from .diffs import INVALID_KINDS, kbdiffs
 from .helpers import assert_decides, assert_never, check_gate, check_type_preservation, decisions_on, describe, engine_of
-from .strategies import GeneratedKB, checked_of, declared_domains, kbs, states
+from .kbinfo import GeneratedKB, checked_of, declared_domains
+from .strategies import kbs, states
 
 __all__ = [
     "GeneratedKB", "INVALID_KINDS", "assert_decides", "assert_never", "check_gate", "check_type_preservation",

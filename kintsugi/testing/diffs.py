@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from .. import ir
 from ..checker import Checked
 from ..edits import KBDiff
+from .kbinfo import actions_of, checked_of, declared_domains
 
 #: what the deliberately invalid diffs get wrong (each is a documented refusal of the applier)
 INVALID_KINDS = (
@@ -71,10 +72,8 @@ def _rule_keys(checked: Checked) -> list[str]:
 
 @st.composite
 def _diff(draw, checked: Checked, domains: dict, valid: bool | None) -> KBDiff:
-    from .strategies import _actions
-
     preds = _guard_atoms(checked)
-    acts = _actions(checked)
+    acts = actions_of(checked)
     rules = _rule_keys(checked)
     thresholds = [e for e in checked.kb.entries if isinstance(e, ir.Threshold)]
     relations = [e for e in checked.kb.entries if isinstance(e, ir.Relation) and e.rkind == "relation"]
@@ -162,8 +161,6 @@ def kbdiffs(kb: Any, *, valid: bool | None = None, domains: dict | None = None) 
     :data:`INVALID_KINDS` (undefined predicate, unsafe variable, truncated text, wrong layer,
     duplicate name, unknown key, threshold out of bounds, unknown action, unknown
     precondition); the applier must refuse every one. ``None`` draws both."""
-    from .strategies import checked_of, declared_domains
-
     checked = checked_of(kb)
     doms = declared_domains(checked)
     doms.update(domains or {})

@@ -24,7 +24,7 @@ def engine_of(kb: Any) -> Engine:
     hit = _ENGINES.get(key)
     if hit is not None and (isinstance(kb, (str, Path)) or hit[0] is kb):
         return hit[1]
-    from .strategies import checked_of
+    from .kbinfo import checked_of
 
     eng = Engine(checked_of(kb))
     if len(_ENGINES) > 64:
