@@ -1,11 +1,9 @@
 """`kintsugi repair`: a mutated kitchen KB repaired by the search editor within a small budget."""
 
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
-import pytest
 
 from kintsugi.cli import main
 from kintsugi.gate import load_kb

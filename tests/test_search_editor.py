@@ -8,7 +8,7 @@ import pytest
 
 from kintsugi.gate import load_kb
 from kintsugi.harness.editors import EditorError, make_editor
-from kintsugi.harness.evidence import FailurePoint, failure_points, read_points
+from kintsugi.harness.evidence import FailurePoint, failure_points
 from kintsugi.verifier import Bank, Verifier
 from kintsugi.harness.loop import evolve
 from kintsugi.harness.search import SearchEditor
