@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 from kintsugi.checker import check
 from kintsugi.engine import Engine, State, trace_within_kb
 from kintsugi.errors import KBSyntaxError, KBTypeError
-from kintsugi.reference import ReferenceInterpreter, format_value, value_from_state
+from oracle.reference import ReferenceInterpreter, format_value, value_from_state
 from kintsugi.syntax import kb_from_text
 from kintsugi.testing import kbs, states
 

@@ -9,7 +9,7 @@ counts the time other processes hold the cores). For every cell, over distinct s
 state: p50/p95 ms per decision of the engine (fast path), of the same engine grounding
 every state with clingo (``Engine(fast=False)``), of a first-match pure-Python
 interpreter (``firstmatch.py``: rules in priority order, no proof) and of
-kintsugi.reference (plain-Python bottom-up evaluator); the engine's ratio to the
+the reference oracle tests/oracle/reference.py (plain-Python bottom-up evaluator); the engine's ratio to the
 first-match baseline; the cost of a cache hit; peak RSS. Then the per-stage breakdown
 (facts, ground/evaluate, select, proof) of both paths at R=100/F=500 and the RSS growth
 over ``--decisions`` decisions with the cache off. Prints Markdown (paste into RESULTS.md).
@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))  # the reference oracle
 
 from firstmatch import FirstMatch  # noqa: E402
 from synth import synthetic_kb, synthetic_state  # noqa: E402
@@ -35,7 +36,7 @@ from kintsugi.checker import check  # noqa: E402
 from kintsugi.engine import Engine, State, fact_to_asp  # noqa: E402
 from kintsugi.fastpath import FastModel  # noqa: E402
 from kintsugi.proof import Model  # noqa: E402
-from kintsugi.reference import ReferenceInterpreter  # noqa: E402
+from oracle.reference import ReferenceInterpreter  # noqa: E402
 from kintsugi.syntax import kb_from_text  # noqa: E402
 
 

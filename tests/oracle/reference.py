@@ -1,4 +1,6 @@
-"""A plain-Python reference interpreter of the KB semantics (no clingo solving).
+"""A plain-Python reference interpreter of the KB semantics (no clingo solving): a test oracle.
+
+It lives with the tests, not in the runtime package: nothing in ``kintsugi`` imports it.
 
 ``ReferenceInterpreter(checked).decide(state) -> RefDecision``
 
@@ -48,14 +50,14 @@ from typing import Any, Callable, Iterable
 
 import clingo
 
-from . import ir
-from .checker import Checked
+from kintsugi import ir
+from kintsugi.checker import Checked
 
 __all__ = [
     "ReferenceInterpreter",
     "RefDecision",
     "RefModel",
-    "ReferenceError",
+    "OracleError",
     "Text",
     "NegTerm",
     "SUP",
@@ -68,7 +70,7 @@ __all__ = [
 IDENT_RE = re.compile(r"[a-z_][A-Za-z0-9_']*\Z")
 
 
-class ReferenceError(RuntimeError):
+class OracleError(RuntimeError):
     """The reference interpreter met a program it cannot evaluate (an unsafe clause)."""
 
 
@@ -290,7 +292,7 @@ def compile_term(t: ir.Term) -> Fn:
     """A function env -> value (None when unbound or undefined)."""
     if isinstance(t, ir.Var):
         if t.anonymous:
-            raise ReferenceError("`_` cannot be evaluated")
+            raise OracleError("`_` cannot be evaluated")
         n = t.name
         return lambda env: env.get(n)
     if isinstance(t, (ir.Int, ir.Const, ir.Str)):
@@ -336,7 +338,7 @@ def compile_term(t: ir.Term) -> Fn:
             return None if a is None else _neg(a)
 
         return neg
-    raise ReferenceError(f"cannot evaluate {t.dsl()} here")
+    raise OracleError(f"cannot evaluate {t.dsl()} here")
 
 
 def _match(t: ir.Term, v: Any, env: Env) -> bool:
@@ -475,7 +477,7 @@ def build_plan(body: Iterable[ir.Literal], bound: Iterable[str] = (), outside: I
             if not set(glob) <= bound:
                 return None
             if isinstance(other, ir.Aggregate):
-                raise ReferenceError("a comparison of two aggregates")
+                raise OracleError("a comparison of two aggregates")
             assign = None
             if l.op == "=" and isinstance(other, ir.Var) and not other.anonymous and other.name not in bound:
                 assign = other.name
@@ -527,7 +529,7 @@ def build_plan(body: Iterable[ir.Literal], bound: Iterable[str] = (), outside: I
         bound |= _lit_outside_vars(lit)
         flush()
     if others:
-        raise ReferenceError("unsafe body: " + ", ".join(l.dsl() for l in others))
+        raise OracleError("unsafe body: " + ", ".join(l.dsl() for l in others))
     pos_info = [(l.atom.pred, l.atom.args, l.prev) for l in body if isinstance(l, ir.AtomLit) and not l.negated]
     return _Plan(steps, preds, pos_info)
 
@@ -989,7 +991,7 @@ class _Run:
             return
         level = self.m.tuples(pred).get(tup)
         if level is None:
-            raise ReferenceError(f"{text} is not in the model")
+            raise OracleError(f"{text} is not in the model")
         for head, plan_for in ref.clauses_of[pred]:
             env: Env = {}
             ok = True
@@ -1009,7 +1011,7 @@ class _Run:
                 if tuple(f(sol) for f in head_fns) == tup:
                     self.prove_plan(plan, sol, out, level - 1)
                     return
-        raise ReferenceError(f"no well-founded support for {text}")
+        raise OracleError(f"no well-founded support for {text}")
 
     def prove_candidate(self, c: _Cand, env: Env, out: set[str]) -> None:
         ref = self.ref

@@ -1,0 +1,1 @@
+"""Test oracles: independent implementations the engine is checked against."""
