@@ -18,6 +18,7 @@ killed by their backend shortly after the budget and recorded as errored.
 
 from __future__ import annotations
 
+import _thread
 import ctypes
 import os
 import resource
@@ -99,13 +100,19 @@ class _Watchdog:
         self._tid = 0
         self.fired = -1
         self._idle = False
-        self._thread: threading.Thread | None = None
+        self._running = False
 
     def arm(self, seconds: float) -> int:
         with self._cv:
-            if self._thread is None or not self._thread.is_alive():
-                self._thread = threading.Thread(target=self._run, name="kintsugi-grounding-watchdog", daemon=True)
-                self._thread.start()
+            if not self._running:
+                # the low-level start does not wait for the thread to signal that it runs
+                # (threading.Thread.start does, and a thread that cannot start in a forked
+                # child left that wait hanging); without a watchdog only the memory cap applies
+                self._running = True
+                try:
+                    _thread.start_new_thread(self._run_quietly, ())
+                except RuntimeError:
+                    self._running = False
             self._token += 1
             self._tid = threading.get_ident()
             self._deadline = time.monotonic() + seconds
@@ -122,6 +129,14 @@ class _Watchdog:
             if fired:
                 _inject(self._tid, None)
             return fired
+
+    def _run_quietly(self) -> None:
+        try:
+            self._run()
+        except BaseException:  # pragma: no cover - a dying watchdog must not take the process with it
+            pass
+        finally:
+            self._running = False
 
     def _run(self) -> None:
         with self._cv:
@@ -150,9 +165,9 @@ _DOG = _Watchdog()
 
 
 def _reset_after_fork() -> None:
-    global _DOG, _ACTIVE
+    global _DOG, _OWNER
     _DOG = _Watchdog()
-    _ACTIVE = threading.Lock()
+    _OWNER = None
 
 
 if hasattr(os, "register_at_fork"):
@@ -167,15 +182,21 @@ def call_guarded(engine: "Engine", budgets: Budgets | None, fn: Callable[[], T],
     thread starts meanwhile runs unguarded."""
     if budgets is None or (budgets.grounding_s is None and budgets.grounding_mb is None) or not _can_limit():
         return fn()
-    if not _ACTIVE.acquire(blocking=False):
+    global _OWNER
+    me = threading.get_ident()
+    if _OWNER is not None and _OWNER != me:
         return fn()
+    # a thread ident, not a lock: a timeout delivered between taking and entering the
+    # guard cannot leave the guard taken for good (the same thread may always re-enter)
+    _OWNER = me
     try:
         return _guarded(engine, budgets, fn, what)
     finally:
-        _ACTIVE.release()
+        _OWNER = None
 
 
-_ACTIVE = threading.Lock()
+#: the thread whose decision is guarded now (the data limit is per process: one at a time)
+_OWNER: int | None = None
 
 
 def _guarded(engine: "Engine", budgets: Budgets, fn: Callable[[], T], what: str) -> T:

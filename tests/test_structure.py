@@ -1,0 +1,140 @@
+"""The code is easy to enter: no import cycles (module or function level), the core never
+imports the harness or a domain, and every domain has the same shape."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: installed package -> repository folder (as setup.py maps them)
+ROOTS = {"kintsugi": "kintsugi", "kintsugi.domains": "domains", "kintsugi.harness": "harness", "kintsugi.grammar": "grammar"}
+
+
+def _modules() -> dict[str, Path]:
+    mods = {}
+    for pkg, folder in ROOTS.items():
+        for f in sorted((ROOT / folder).rglob("*.py")):
+            parts = list(f.relative_to(ROOT / folder).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            mods[".".join([pkg, *parts])] = f
+    return mods
+
+
+MODULES = _modules()
+
+
+def _targets(name: str, is_pkg: bool, node: ast.AST) -> list[str]:
+    """Project modules an import statement loads (a submodule named in ``from pkg import sub`` counts as itself)."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names if a.name in MODULES]
+    assert isinstance(node, ast.ImportFrom)
+    if node.level:
+        base = name.split(".") if is_pkg else name.split(".")[:-1]
+        base = base[: len(base) - (node.level - 1)]
+        mod = ".".join(base + ([node.module] if node.module else []))
+    else:
+        mod = node.module or ""
+    subs = [f"{mod}.{a.name}" for a in node.names if f"{mod}.{a.name}" in MODULES]
+    out = subs if len(subs) == len(node.names) else [mod, *subs]
+    return [m for m in out if m in MODULES]
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Every import anywhere in a module (top level or inside functions)."""
+    graph = {}
+    for name, path in MODULES.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        deps = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                deps.update(t for t in _targets(name, path.name == "__init__.py", node) if t != name)
+        graph[name] = deps
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on, stack, out = set(), [], []
+    counter = 0
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = counter
+        counter += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            v, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                    break
+                if w in on:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = []
+                    while True:
+                        w = stack.pop()
+                        on.discard(w)
+                        comp.append(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1:
+                        out.append(sorted(comp))
+    return out
+
+
+def test_the_walker_finds_a_cycle_when_there_is_one():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+#: cycles that remain (function-level imports); this list may only shrink: a new cycle fails,
+#: and a cycle that is gone must be removed from here
+KNOWN_CYCLES = [
+    ["kintsugi.backends", "kintsugi.runner"],
+    ["kintsugi.engine", "kintsugi.states", "kintsugi.whynot"],
+    ["kintsugi.harness.editors", "kintsugi.harness.search", "kintsugi.harness.search.editor"],
+]
+
+
+def test_no_import_cycles_beyond_the_known_ones():
+    assert sorted(cycles(import_graph())) == KNOWN_CYCLES
+
+
+CORE = [m for m in MODULES if m.startswith("kintsugi.") and not m.startswith(("kintsugi.domains", "kintsugi.harness", "kintsugi.grammar"))]
+#: the command line composes everything, so it alone may reach the harness
+APP = {"kintsugi.cli"}
+
+
+#: the edit commands still reach the harness (evolve, repair, export); may only shrink
+KNOWN_CORE_TO_HARNESS = sorted({"kintsugi.commands_edit"})
+
+
+def test_the_core_imports_no_domain():
+    graph = import_graph()
+    assert sorted(f"{m} -> {d}" for m in CORE if m not in APP for d in graph[m] if d.startswith("kintsugi.domains")) == []
+
+
+def test_only_the_known_core_modules_import_the_harness():
+    graph = import_graph()
+    assert sorted({m for m in CORE if m not in APP for d in graph[m] if d.startswith("kintsugi.harness")}) == KNOWN_CORE_TO_HARNESS
+
+
+def test_the_reference_oracle_is_not_in_the_runtime_package():
+    assert "kintsugi.reference" not in MODULES
