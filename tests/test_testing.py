@@ -38,6 +38,7 @@ def test_states_options_restrict(state):
     assert {f[1] for f in state.facts} <= {"a_1", "b_1"}
 
 
+@pytest.mark.slow  # hypothesis.find shrinking ran for many minutes on a clean CI machine
 def test_states_shrink_towards_few_facts():
     from hypothesis import find
 
