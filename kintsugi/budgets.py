@@ -227,7 +227,12 @@ def _guarded(engine: "Engine", budgets: Budgets, fn: Callable[[], T], what: str)
             break
         except _Timeout:
             outcome = "timeout" if outcome == "ok" else outcome
-    resource.setrlimit(resource.RLIMIT_DATA, (soft, hard))
+    while True:  # the limit must come back even if a late timeout lands here
+        try:
+            resource.setrlimit(resource.RLIMIT_DATA, (soft, hard))
+            break
+        except _Timeout:
+            outcome = "timeout" if outcome == "ok" else outcome
     if outcome == "ok":
         return result  # type: ignore[return-value]
     if outcome == "error":
