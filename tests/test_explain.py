@@ -164,8 +164,8 @@ def test_shared_bindings_are_said_once():
     e = Engine.from_file(ROOT / "kb" / "alfworld" / "alfworld.kb")
     d = e.decide(load_state(ROOT / "kb" / "alfworld" / "states" / "open_goal_recep.json"), why_not=True)
     f = _wn(d, "DepositHeld").failures[0]
-    assert f.literal == "adm_put(O, R)" and f.key == "S0.raw.adm_put"
-    assert f.text.startswith("given holding(creditcard_1), ready(creditcard_1); deliver_to(drawer_1): no atom adm_put(creditcard_1, drawer_1); ")
+    assert f.literal == "can_put(O, R)" and f.key == "L0.ground.can_put"
+    assert f.text.startswith("given holding(creditcard_1), ready(creditcard_1); deliver_to(drawer_1): no atom can_put(creditcard_1, drawer_1); ")
     assert f.text.endswith("; and 4 more")
 
 

@@ -108,9 +108,9 @@ def test_fixture_indirect(kintsugi_kb, kb_loader, request):
     assert kintsugi_kb is kb_loader(path) and kintsugi_kb.kb.name == Path(path).stem
 
 
-# kb/textcraft/textcraft.kb is left out: states(kb) finds states (cyclic recipes) on which its
-# grounding does not terminate, which would hang this test; that is the KB's problem to fix
-@pytest.mark.parametrize("kb", ["kb/metaworld/metaworld.kb", "kb/alfworld/alfworld.kb"])
+# the TextCraft KB is in since its demand closure is bounded: states(kb) used to find cyclic
+# recipes on which its grounding never ended (docs/TESTING.md)
+@pytest.mark.parametrize("kb", ["kb/metaworld/metaworld.kb", "kb/alfworld/alfworld.kb", "kb/textcraft/textcraft.kb"])
 def test_strategies_work_on_the_shipped_kbs(kb):
     eng = Engine.from_file(ROOT / kb)
 

@@ -102,9 +102,12 @@ def assert_never(
         for s in states:
             one(_state(s))
         return
-    from hypothesis import HealthCheck, given, settings
+    from hypothesis import HealthCheck, Phase, given, settings
 
+    # no explain phase: it re-runs the failing example under a line tracer, which makes a
+    # Python-evaluated decision orders of magnitude slower
     @settings(max_examples=max_examples, deadline=None, derandomize=derandomize, database=None,
+              phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink),
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much])
     @given(states)
     def search(state: State) -> None:
