@@ -62,6 +62,73 @@ class Split:
 
 
 @dataclass(frozen=True)
+class SeedSplits:
+    """The train/held-out seed ranges of a domain whose episodes are (task, seed) pairs.
+
+    Episode ``i`` of a task on split ``s`` uses seed ``base(s) + i``: train seeds are
+    ``0 .. size-1``, held-out seeds ``size .. 2*size-1``, so the splits are disjoint for
+    any ``episodes <= size``. MetaWorld and RoboSuite share it (through
+    :class:`SeedSplitDomain`); ``--split`` picks the split, ``train`` is the default.
+    """
+
+    size: int = 10_000
+    #: what one split covers, for the descriptions ``kintsugi domains`` prints
+    unit: str = "every task"
+
+    NAMES = ("train", "heldout")
+    DEFAULT = "train"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.size, int) or isinstance(self.size, bool) or self.size < 1:
+            raise ValueError(f"a seed split needs a positive size, got {self.size!r}")
+
+    @property
+    def bases(self) -> dict[str, int]:
+        """The first seed of each split by name."""
+        return {"train": 0, "heldout": self.size}
+
+    def splits(self, notes: Mapping[str, str] | None = None) -> dict[str, Split]:
+        """The two :class:`Split` s; ``notes`` adds a domain's remark to a split's description."""
+        notes = notes or {}
+        text = {
+            "train": f"seeds 0..{self.size - 1} of {self.unit} (--split train, the default)",
+            "heldout": f"seeds {self.size}..{2 * self.size - 1} of {self.unit} (--split heldout)",
+        }
+        return {n: Split(n, n, text[n] + (f"; {notes[n]}" if notes.get(n) else "")) for n in self.NAMES}
+
+    def check(self, split: str | None) -> str:
+        """The split ``options.split`` names (``None`` -> ``train``). Raises :class:`DomainError`."""
+        from .errors import DomainError
+
+        split = split or self.DEFAULT
+        if split not in self.NAMES:
+            raise DomainError(f"unknown split {split!r} (splits: {', '.join(self.NAMES)})")
+        return split
+
+    def seed(self, split: str, index: int) -> int:
+        """The seed of episode ``index`` (0-based) of a task on ``split``."""
+        return self.bases[self.check(split)] + index
+
+    def seeds(self, split: str | None, episodes: int | None, default: int) -> tuple[str, list[int]]:
+        """The checked split and the seeds of ``episodes`` episodes per task on it (``None`` -> ``default``)."""
+        from .errors import DomainError
+
+        split = self.check(split)
+        n = default if episodes is None else int(episodes)
+        if not 1 <= n <= self.size:
+            raise DomainError(f"episodes per task must be in 1..{self.size}, got {n}")
+        return split, [self.bases[split] + i for i in range(n)]
+
+    def split_of_seed(self, seed: int) -> str:
+        """The split a single seed belongs to: seeds from ``size`` up are held out.
+
+        Seeds past the held-out range are no bank's data, but they count as held out
+        so that tuning on single seeds can never reach the held-out range unnoticed.
+        """
+        return "train" if 0 <= seed < self.size else "heldout"
+
+
+@dataclass(frozen=True)
 class BankOptions:
     """Typed options of a bank, the same for every command and the verifier.
 
@@ -202,6 +269,22 @@ class Domain(abc.ABC):
         :func:`functools.partial`.
         """
         return {}
+
+
+class SeedSplitDomain(Domain):
+    """A :class:`Domain` with the shared train/held-out seed splits of :class:`SeedSplits`.
+
+    A subclass sets ``seed_splits`` and builds its episodes from ``seed_splits.seeds(...)``;
+    :meth:`splits` and :meth:`split_of` (which checks ``options.split``) come from here.
+    """
+
+    seed_splits: SeedSplits = SeedSplits()
+
+    def splits(self) -> Mapping[str, Split]:
+        return self.seed_splits.splits()
+
+    def split_of(self, bank: str, options: BankOptions = BankOptions()) -> str:
+        return self.seed_splits.check(options.split)
 
 
 def repo_kb(*parts: str) -> str | None:

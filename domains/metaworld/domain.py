@@ -20,16 +20,17 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from kintsugi.domain import BankOptions, Domain, EpisodeSpec, Split, repo_kb
+from kintsugi.domain import EpisodeSpec, SeedSplitDomain, SeedSplits, repo_kb
 from kintsugi.errors import DomainError
 
 from .env import MetaWorldEnv
-from .tasks import BENCHMARKS, DEFAULT_EPISODES, HORIZON, MT50, SPLIT_SIZE, SPLITS, canonical_task, seed_of
+from .tasks import BENCHMARKS, DEFAULT_EPISODES, HORIZON, MT50, SPLIT_SIZE, canonical_task
 
 
-
-class MetaWorldDomain(Domain):
+class MetaWorldDomain(SeedSplitDomain):
     name = "metaworld"
+    #: the train/held-out seed ranges shared with RoboSuite (:class:`kintsugi.domain.SeedSplits`)
+    seed_splits = SeedSplits(SPLIT_SIZE)
 
     def banks(self) -> Mapping[str, str]:
         out = {
@@ -48,30 +49,12 @@ class MetaWorldDomain(Domain):
         return (task,)
 
     def episodes(self, bank: str, **options: Any) -> list[EpisodeSpec]:
-        split = options.get("split") or "train"
-        if split not in SPLITS:
-            raise DomainError(f"unknown split {split!r} (splits: {', '.join(SPLITS)})")
-        n = options.get("episodes")
-        n = DEFAULT_EPISODES if n is None else int(n)
-        if not 1 <= n <= SPLIT_SIZE:
-            raise DomainError(f"episodes per task must be in 1..{SPLIT_SIZE}, got {n}")
+        split, seeds = self.seed_splits.seeds(options.get("split"), options.get("episodes"), DEFAULT_EPISODES)
         return [
-            EpisodeSpec("metaworld", bank, f"{task}/{split}/{seed_of(split, i)}", HORIZON, task, seed_of(split, i), {"task": task, "split": split})
+            EpisodeSpec("metaworld", bank, f"{task}/{split}/{seed}", HORIZON, task, seed, {"task": task, "split": split})
             for task in self.tasks(bank)
-            for i in range(n)
+            for seed in seeds
         ]
-
-    def splits(self) -> Mapping[str, Split]:
-        return {
-            "train": Split("train", "train", f"seeds 0..{SPLIT_SIZE - 1} of every task (--split train, the default)"),
-            "heldout": Split("heldout", "heldout", f"seeds {SPLIT_SIZE}..{2 * SPLIT_SIZE - 1} of every task (--split heldout)"),
-        }
-
-    def split_of(self, bank: str, options: BankOptions = BankOptions()) -> str:
-        split = options.split or "train"
-        if split not in SPLITS:
-            raise DomainError(f"unknown split {split!r} (splits: {', '.join(SPLITS)})")
-        return split
 
     def make_env(self, spec: EpisodeSpec) -> MetaWorldEnv:
         return MetaWorldEnv(spec)
