@@ -4,17 +4,16 @@ tasks fail), and a small real evolve run (the replayed cold start on small banks
 from __future__ import annotations
 
 import io
-import shutil
 from pathlib import Path
+
+from kb_copies import copy_kitchen_kb
 
 ROOT = Path(__file__).resolve().parents[1]
 BROKEN_GUARD = "goal(heat, _, _), visited(R), not visited(R)"  # HeatHere can never fire
 
 
 def broken_kitchen_kb(folder: Path) -> Path:
-    for f in ("kitchen.kb", "kitchen_scaffold.kb", "kitchen_contract.kb"):
-        shutil.copy(ROOT / "kb/examples" / f, folder / f)
-    kb = folder / "kitchen.kb"
+    kb = copy_kitchen_kb(folder)
     text = kb.read_text(encoding="utf-8")
     assert "goal(heat, _, _) do heat(O, R)" in text
     kb.write_text(text.replace("goal(heat, _, _) do heat(O, R)", BROKEN_GUARD + " do heat(O, R)"), encoding="utf-8")

@@ -2,7 +2,6 @@
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -22,6 +21,8 @@ from kintsugi.syntax import format_kb
 from kintsugi.testing import check_gate, check_type_preservation, kbdiffs
 from kintsugi.verifier import Bank, Verifier, accepts
 
+from kb_copies import copy_kitchen_kb
+
 ROOT = Path(__file__).resolve().parents[1]
 KB = ROOT / "kb/examples/kitchen.kb"
 STATES = sorted((ROOT / "kb/examples/states").glob("*.json"))
@@ -34,9 +35,7 @@ def kb():
 
 @pytest.fixture
 def kb_copy(tmp_path):
-    for f in ("kitchen.kb", "kitchen_scaffold.kb", "kitchen_contract.kb"):
-        shutil.copy(ROOT / "kb/examples" / f, tmp_path / f)
-    return tmp_path / "kitchen.kb"
+    return copy_kitchen_kb(tmp_path)
 
 
 def D(**kw) -> KBDiff:
@@ -198,11 +197,10 @@ def test_gate_monotonicity_and_rejections_do_not_change_deployment(tmp_path_fact
     with health improving); (3) after a rejected or failing diff the deployed KB and its
     decisions are byte-identical to before."""
     folder = tmp_path_factory.mktemp("gate")
-    for f in ("kitchen.kb", "kitchen_scaffold.kb", "kitchen_contract.kb"):
-        shutil.copy(ROOT / "kb/examples" / f, folder / f)
+    kb = copy_kitchen_kb(folder)
     ledger = Ledger(folder / "ledger.sqlite")
     verifier = Verifier("kitchen", Bank("kitchen", "smoke"), Bank("kitchen", "seed:6-11"), health="steps", smoke=2)
-    check_gate(folder / "kitchen.kb", diff, verifier, ledger, states=STATES, name="kitchen")
+    check_gate(kb, diff, verifier, ledger, states=STATES, name="kitchen")
     assert ledger.budget()["attempted"] == 1
 
 

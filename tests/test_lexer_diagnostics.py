@@ -92,7 +92,7 @@ UGLY = "kb x.\ntype   t.\nraw r( t ).\n"
 
 def test_fmt_check_and_write(tmp_path, capsys):
     good = tmp_path / "good.kb"
-    shutil.copy(ROOT / "kb/examples/kitchen_contract.kb", good)
+    shutil.copy(ROOT / "domains/kitchen/contract.kb", good)
     ugly = tmp_path / "ugly.kb"
     ugly.write_text(UGLY, encoding="utf-8")
     good_mtime = good.stat().st_mtime_ns

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import pytest
@@ -15,6 +14,8 @@ from kintsugi.gate import gate, load_kb
 from kintsugi.ledger import Ledger
 from kintsugi.verifier import Bank, Verifier
 
+from kb_copies import copy_kitchen_kb
+
 ROOT = Path(__file__).resolve().parents[1]
 FIX = dict(
     op="add_rule", layer="L4", key="L4.rule.SearchPrior",
@@ -25,9 +26,7 @@ FIX = dict(
 
 @pytest.fixture
 def kb_copy(tmp_path):
-    for f in ("kitchen.kb", "kitchen_scaffold.kb", "kitchen_contract.kb"):
-        shutil.copy(ROOT / "kb/examples" / f, tmp_path / f)
-    return tmp_path / "kitchen.kb"
+    return copy_kitchen_kb(tmp_path)
 
 
 @pytest.fixture

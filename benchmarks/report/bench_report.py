@@ -48,12 +48,13 @@ def make_run(out: Path, kitchen_episodes: int) -> Path:
     from kintsugi.runner import summarize
 
     kbs = out / "kbs"
-    broken_copy({f"kitchen/{f}": ROOT / "kb/examples" / f for f in ("kitchen.kb", "kitchen_scaffold.kb", "kitchen_contract.kb")}, kbs, "kitchen/kitchen.kb", KITCHEN_BUG)
+    kitchen = ("kb/examples/kitchen.kb", "kb/examples/kitchen_scaffold.kb", "domains/kitchen/contract.kb")
+    broken_copy({f"kitchen/{rel}": ROOT / rel for rel in kitchen}, kbs, "kitchen/kb/examples/kitchen.kb", KITCHEN_BUG)
     mw = {f"kb/metaworld/{p.name}": p for p in (ROOT / "kb/metaworld").glob("*.kb")}
     mw["domains/metaworld/contract.kb"] = ROOT / "domains/metaworld/contract.kb"
     broken_copy(mw, kbs / "mw", "kb/metaworld/tasks.kb", METAWORLD_BUG)
     k_dir, m_dir = out / "kitchen", out / "metaworld"
-    kintsugi("run", "--domain", "kitchen", "--bank", f"seed:0-{kitchen_episodes - 1}", "--kb", str(kbs / "kitchen/kitchen.kb"), "--workers", "1", "--no-progress", "--out", str(k_dir))
+    kintsugi("run", "--domain", "kitchen", "--bank", f"seed:0-{kitchen_episodes - 1}", "--kb", str(kbs / "kitchen/kb/examples/kitchen.kb"), "--workers", "1", "--no-progress", "--out", str(k_dir))
     kintsugi("run", "--domain", "metaworld", "--bank", "pick-place-v3", "--split", "train", "--episodes", "1", "--kb", str(kbs / "mw/kb/metaworld/metaworld.kb"),
              "--workers", "1", "--no-progress", "--out", str(m_dir))
     run = out / "run"
@@ -66,7 +67,7 @@ def make_run(out: Path, kitchen_episodes: int) -> Path:
     (run / "failed_traces.jsonl").write_text((k_dir / "failed_traces.jsonl").read_text() + mw_failed)
     summary = summarize(episodes)
     summary.update(domain="kitchen+metaworld", bank=f"kitchen seed:0-{kitchen_episodes - 1} + metaworld pick-place-v3 train seed 0",
-                   kb=str(kbs / "kitchen/kitchen.kb"), llm_calls=0)
+                   kb=str(kbs / "kitchen/kb/examples/kitchen.kb"), llm_calls=0)
     (run / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return run
 
