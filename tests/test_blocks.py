@@ -19,17 +19,10 @@ from kintsugi.engine import Engine, State as EState
 from kintsugi.errors import DomainError
 from kintsugi.registry import get_domain
 from kintsugi.runner import run_episode
+from predicators_checks import FIXTURE_SEEDS, check_kb_atoms_along_kb_rollouts, check_tasks_and_atoms, check_transitions
 
 ENV = "blocks"
 SEEDS = common.fixture_seeds(ENV)
-# KB predicate -> (upstream name, argument types)
-KB_ATOMS = {
-    ("on", 2): ("On", ("block", "block")),
-    ("on_table", 1): ("OnTable", ("block",)),
-    ("gripper_open", 1): ("GripperOpen", ("robot",)),
-    ("holding", 1): ("Holding", ("block",)),
-    ("clear", 1): ("Clear", ("block",)),
-}
 
 
 @pytest.fixture(scope="module")
@@ -42,58 +35,19 @@ def engine(domain) -> Engine:
     return Engine.from_file(domain.default_kb())
 
 
-def kb_atoms(engine: Engine, model: common.EnvModel, state: common.State, goal=()) -> list[str]:
-    m = engine.solve(EState.of(model.s0_facts(state, goal)))
-    out = []
-    for (name, arity), (up, types) in KB_ATOMS.items():
-        for a in m.ctl.symbolic_atoms.by_signature(name, arity):
-            if a.is_fact:
-                args = ", ".join(f"{s.name}:{t}" for s, t in zip(a.symbol.arguments, types))
-                out.append(f"{up}({args})")
-    return sorted(out)
-
-
 def test_fixtures_are_there():
-    assert SEEDS == [0, 1, 2, 3, 4]
+    assert SEEDS == FIXTURE_SEEDS
 
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_tasks_and_atoms_equal_the_fixture(domain, engine, seed):
-    fx = common.load_fixture(ENV, seed)
-    specs = domain.episodes(f"seed:{seed}")
-    assert len(specs) == len(fx["tasks"]) == 50
-    for k, spec in enumerate(specs):
-        d = domain.describe(spec)
-        assert d["objects"] == fx["tasks"][k]["objects"], (seed, k)
-        assert d["goal"] == fx["tasks"][k]["goal"], (seed, k)
-        assert d["init_atoms"] == fx["init_atoms"][k], (seed, k)
-        task = domain.task_of(spec)
-        assert W.atoms(_dict(domain.model.state_from_json(fx["tasks"][k]))) == fx["init_atoms"][k]
-        assert kb_atoms(engine, domain.model, task.init, task.goal) == fx["init_atoms"][k], (seed, k)
-
-
-def _dict(state: common.State) -> dict:
-    return {o.name: dict(zip(o.type.features, o.values)) for o in state.objects}
+    check_tasks_and_atoms(domain, engine, W, seed)
 
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_transitions_reproduce_the_fixture(domain, engine, seed):
-    fx = common.load_fixture(ENV, seed)
-    model = domain.model
-    trans = fx["transitions"] + fx["extra_transitions"]
-    assert len(trans) == 50
-    changed = 0
-    for t in trans:
-        s = model.state_from_json(t["state"])
-        assert t["action_dtype"] == "float32"
-        nxt = model.transition(s, np.array(t["action"], dtype=np.float32))
-        want = model.state_from_json(t["next_state"])
-        assert nxt.allclose(want, atol=1e-9), (seed, t["source"], t["step"], nxt.max_abs_diff(want))
-        changed += not want.allclose(s, atol=0.0)
-        # the KB's predicates agree with the Python ones on every state the fixture shows
-        for st in (s, want):
-            assert kb_atoms(engine, model, st) == model.abstract(st)
-    assert changed >= 10  # the oracle's picks, stacks and puts really move blocks
+    changed = check_transitions(domain, engine, seed)
+    assert len(changed) >= 10  # the oracle's picks, stacks and puts really move blocks
 
 
 def test_goal_and_task_semantics(domain):
@@ -189,18 +143,4 @@ def test_every_test_task_is_solved(domain):
 
 def test_kb_atoms_agree_along_kb_rollouts(domain, engine):
     """Beyond the fixture states: every state the KB policy itself visits on a few tasks."""
-    model, seen = domain.model, 0
-    for spec in domain.episodes("seed:2")[:4]:
-        env = domain.make_env(spec)
-        obs, prev = env.reset(), ()
-        for _ in range(40):
-            assert kb_atoms(engine, model, env.state) == model.abstract(env.state)
-            seen += 1
-            d = engine.decide(EState.of(obs.facts, prev), trace=False)
-            r = env.execute(d.calls)
-            obs, prev = r.observation, d.fields
-            if r.done:
-                assert r.success
-                assert kb_atoms(engine, model, env.state) == model.abstract(env.state)
-                break
-    assert seen >= 20
+    assert check_kb_atoms_along_kb_rollouts(domain, engine) >= 20

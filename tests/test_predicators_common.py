@@ -169,3 +169,56 @@ def test_describe_is_in_the_fixture_format():
     assert desc["goal"] == ["IsWet(box0:box)"] and desc["init_atoms"] == ["GripperOpen()", "IsWet(box0:box)", "IsWet(box1:box)"]
     assert [o["name"] for o in desc["objects"]] == ["box0", "box1", "rob"]
     json.dumps(desc)
+
+
+class LaidOutModel(C.EnvModel):
+    """A model whose primitives are declared as action layouts (as blocks, painting, cover)."""
+
+    name = "laid_out"
+    action_space = C.ActionSpace((0.0, 0.0, -1.0, 0.0), (2.0, 1.0, 1.0, 1.0))
+    primitive_actions = {"grab": C.PrimitiveAction((0, 1), ((2, 1.0),)), "tint": C.PrimitiveAction((3,))}
+    primitives = C.primitive_arities(primitive_actions)
+    action_default = (0.5, 0.0, 0.0, 0.0)
+    scale = 1000
+
+
+def test_primitive_actions_lay_out_scaled_args_fixed_values_and_defaults():
+    m = LaidOutModel()
+    assert m.primitives == {"grab": 2, "tint": 1}
+    a = m.action_from_calls((PrimitiveCall("grab", (1500, 250)),), None)
+    assert a.dtype == np.float32 and list(a) == [np.float32(1.5), np.float32(0.25), np.float32(1.0), np.float32(0.0)]
+    # untouched entries keep the default; out-of-box values are clipped
+    assert list(m.action_from_calls((PrimitiveCall("tint", (7000,)),), None)) == [np.float32(0.5), 0.0, 0.0, np.float32(1.0)]
+    with pytest.raises(DomainError, match="laid_out: one grab or tint call per step expected"):
+        m.action_from_calls((PrimitiveCall("tint", (1,)), PrimitiveCall("tint", (2,))), None)
+    with pytest.raises(DomainError, match="no primitive 'fly'"):
+        m.action_from_calls((PrimitiveCall("fly", (1,)),), None)
+    with pytest.raises(DomainError, match="takes 2 integer argument"):
+        m.action_from_calls((PrimitiveCall("grab", (1,)),), None)
+    # without a default the action starts at 0; without layouts a model implements it itself
+    class NoDefault(LaidOutModel):
+        action_default = ()
+
+    assert list(NoDefault().action_from_calls((PrimitiveCall("tint", (500,)),), None)) == [0.0, 0.0, 0.0, np.float32(0.5)]
+    with pytest.raises(NotImplementedError):
+        C.EnvModel().action_from_calls((PrimitiveCall("tint", (1,)),), None)
+
+
+def test_feature_dicts_round_trip_and_tolerate_unhashable_extras():
+    s = _state()
+    d = C.feature_dicts(s)
+    assert d["box0"] == {"x": 0.3, "wet": 0.7} and d["rob"] == {"fingers": 1.0}
+    assert C.feature_dicts(s) is d  # cached
+    back = C.state_from_dicts({**d, "box1": {"x": 0.9, "wet": 0.0}}, s)
+    assert back.get("box1", "x") == np.float32(0.9) and back.obj("box1").dtype == "float32" and back.get("box0", "x") == 0.3
+    odd = C.State(s.objects, (("trace", [1, 2]),))
+    assert C.feature_dicts(odd) == d
+
+
+@pytest.mark.parametrize("name", ["blocks", "painting", "cover"])
+def test_family_primitives_match_their_layouts(name):
+    from kintsugi.registry import get_domain
+
+    m = get_domain(name).model
+    assert m.primitive_actions and m.primitives == C.primitive_arities(m.primitive_actions)
+    assert all(max((*a.slots, *(i for i, _ in a.fixed))) < m.action_space.shape[0] for a in m.primitive_actions.values())

@@ -25,6 +25,8 @@ Plugging an environment in
         def generate_tasks(self, rng, num, split): ...             # -> list[Task]
         def transition(self, state, action): ...                   # -> State (raise EnvironmentFailure)
         def action_from_calls(self, calls, state): ...             # PrimitiveCalls -> float32 array
+        # ... or declare primitive_actions = {"act": PrimitiveAction(slots, fixed)} and
+        # primitives = primitive_arities(primitive_actions): action_from_calls is provided
 
     class PaintingDomain(PredicatorsDomain):
         name = "painting"
@@ -33,6 +35,9 @@ Plugging an environment in
         kb_path = ("predicators", "painting", "painting.kb")
 
     DOMAIN = PaintingDomain
+
+The model goes in the family folder's ``env.py``, the domain class in ``domain.py`` and
+``DOMAIN`` in ``__init__.py`` (the layout of every domain, ``domains/README.md``).
 
 States are immutable and dtype-faithful: :meth:`State.get` returns a NumPy scalar of the
 object's dtype (``float64`` or ``float32``), exactly as upstream's arrays would, so NumPy's
@@ -277,6 +282,32 @@ class State:
         return State(tuple(objs), extra)
 
 
+FeatureDicts = dict[str, dict[str, float]]
+
+
+def _feature_dicts(state: State) -> FeatureDicts:
+    return {o.name: dict(zip(o.type.features, o.values)) for o in state.objects}
+
+
+_cached_feature_dicts = functools.lru_cache(maxsize=512)(_feature_dicts)
+
+
+def feature_dicts(state: State) -> FeatureDicts:
+    """``{object: {feature: value}}``: the form the rule modules (``blocks/world.py``,
+    ``painting/world.py``) compute on. Cached per state, so treat the result as read-only
+    (a state whose ``extra`` is unhashable, e.g. a fixture's lists, is not cached)."""
+    try:
+        return _cached_feature_dicts(state)
+    except TypeError:  # unhashable extra
+        return _feature_dicts(state)
+
+
+def state_from_dicts(d: Mapping[str, Mapping[str, float]], like: State) -> State:
+    """The :class:`State` of feature dictionaries ``d``, with the objects, types, dtypes and
+    ``extra`` of ``like`` (the values are cast to each object's dtype)."""
+    return State(tuple(ObjectState(o.name, o.type, o.dtype, tuple(d[o.name][f] for f in o.type.features)) for o in like.objects), like.extra)
+
+
 # ----------------------------------------------------------------------------- atoms
 
 
@@ -359,6 +390,29 @@ class ActionSpace:
         return a.astype(np.float32)
 
 
+@dataclass(frozen=True)
+class PrimitiveAction:
+    """How one KB primitive fills a model's action vector (one primitive call per step).
+
+    The call's integer arguments, divided by the model's ``scale``, go to the action
+    entries ``slots`` in order; ``fixed`` sets further entries (``((4, 1.0),)``); every
+    other entry keeps the model's ``action_default``. ``blocks``: ``pick_at(X, Y, Z)`` is
+    ``PrimitiveAction((0, 1, 2), ((3, 0.0),))``, the action ``(x, y, z, fingers=0)``.
+    """
+
+    slots: tuple[int, ...]
+    fixed: tuple[tuple[int, float], ...] = ()
+
+    @property
+    def arity(self) -> int:
+        return len(self.slots)
+
+
+def primitive_arities(actions: Mapping[str, PrimitiveAction]) -> dict[str, int]:
+    """``EnvModel.primitives`` of a model whose primitives are :class:`PrimitiveAction` s."""
+    return {name: a.arity for name, a in actions.items()}
+
+
 class EnvModel:
     """An environment's specification: types, predicates, tasks and a pure transition."""
 
@@ -371,6 +425,11 @@ class EnvModel:
     primitives: ClassVar[Mapping[str, int]] = {}
     #: S0 feature values are ``round(value * scale)``
     scale: ClassVar[int] = 10**6
+    #: KB primitive -> how it fills the action; a model that declares these gets
+    #: :meth:`action_from_calls` (set ``primitives = primitive_arities(...)`` to match)
+    primitive_actions: ClassVar[Mapping[str, PrimitiveAction]] = {}
+    #: the action entries no primitive sets (default: all 0)
+    action_default: ClassVar[tuple[float, ...]] = ()
 
     # --- to implement
     def generate_tasks(self, rng: np.random.Generator, num: int, split: str) -> list[Task]:
@@ -380,7 +439,28 @@ class EnvModel:
         raise NotImplementedError
 
     def action_from_calls(self, calls: tuple[PrimitiveCall, ...], state: State) -> np.ndarray:
-        raise NotImplementedError
+        """The float32 action of one step's primitive calls.
+
+        Provided for models that declare :attr:`primitive_actions`: exactly one call per
+        step, laid out by its :class:`PrimitiveAction` and clipped to the action space (cast
+        to float32, as upstream's Box holds actions). Other models implement it.
+        """
+        if not self.primitive_actions:
+            raise NotImplementedError
+        if len(calls) != 1:
+            raise DomainError(f"{self.name}: one {' or '.join(self.primitive_actions)} call per step expected, got {[c.render() for c in calls]}")
+        call = calls[0]
+        layout = self.primitive_actions.get(call.name)
+        if layout is None:
+            raise DomainError(f"the {self.name} adapter has no primitive {call.name!r} (has: {', '.join(self.primitive_actions)})")
+        if len(call.args) != layout.arity:
+            raise DomainError(f"primitive {call.name} takes {layout.arity} integer argument(s), got {call.render()}")
+        action = list(self.action_default) if self.action_default else [0.0] * self.action_space.shape[0]
+        for i, v in zip(layout.slots, call.args):
+            action[i] = v / self.scale
+        for i, v in layout.fixed:
+            action[i] = v
+        return self.action_space.clip(action)
 
     # --- provided
     def type_map(self) -> dict[str, ObjectType]:

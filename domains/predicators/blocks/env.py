@@ -10,33 +10,27 @@ Primitives (integer arguments in micro-units, ``value * 10^6``):
 * ``place_at(X, Y, Z)``: the action ``(x, y, z, fingers=1)``: below z = 0.245 a put on the
   table at (x, y, z), above it a stack onto the highest block under (x, y).
 
-Actions are clipped to the action space and cast to float32, as upstream's Box holds them.
+Actions are clipped to the action space and cast to float32, as upstream's Box holds them. The layout is :data:`PRIMITIVE_ACTIONS`; the shared
+:meth:`..common.EnvModel.action_from_calls` builds the action from it.
 """
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
-from kintsugi.domain import PrimitiveCall
-from kintsugi.errors import DomainError
-
-from ..common import ActionSpace, EnvModel, GroundAtom, ObjectState, ObjectType, Predicate, State, Task
+from ..common import ActionSpace, EnvModel, GroundAtom, ObjectState, ObjectType, Predicate, PrimitiveAction, State, Task
+from ..common import feature_dicts as as_dict
+from ..common import primitive_arities, state_from_dicts
 from . import world as W
 
 BLOCK = ObjectType("block", W.BLOCK_FEATURES)
 ROBOT = ObjectType("robot", W.ROBOT_FEATURES)
 HORIZON = 100
-
-
-@functools.lru_cache(maxsize=256)
-def as_dict(state: State) -> W.State:
-    return {o.name: dict(zip(o.type.features, o.values)) for o in state.objects}
-
-
-def from_dict(d: W.State, like: State) -> State:
-    return State(tuple(ObjectState(o.name, o.type, o.dtype, tuple(d[o.name][f] for f in o.type.features)) for o in like.objects), like.extra)
+#: the action is ``(x, y, z, fingers)``; fingers 0 picks, 1 places
+PRIMITIVE_ACTIONS = {
+    "pick_at": PrimitiveAction((0, 1, 2), ((3, 0.0),)),
+    "place_at": PrimitiveAction((0, 1, 2), ((3, 1.0),)),
+}
 
 
 def _pred(fn):
@@ -72,7 +66,8 @@ class BlocksModel(EnvModel):
     )
     goal_predicates = ("On", "OnTable")
     action_space = ActionSpace(W.ACTION_LOW, W.ACTION_HIGH)
-    primitives = {"pick_at": 3, "place_at": 3}
+    primitive_actions = PRIMITIVE_ACTIONS
+    primitives = primitive_arities(PRIMITIVE_ACTIONS)
     scale = 10**6
 
     def generate_tasks(self, rng: np.random.Generator, num: int, split: str) -> list[Task]:
@@ -81,11 +76,4 @@ class BlocksModel(EnvModel):
 
     def transition(self, state: State, action: np.ndarray) -> State:
         self.check_action(action)
-        return from_dict(W.step(as_dict(state), [float(v) for v in action]), state)
-
-    def action_from_calls(self, calls: tuple[PrimitiveCall, ...], state: State) -> np.ndarray:
-        if len(calls) != 1:
-            raise DomainError(f"blocks: one pick_at or place_at call per step expected, got {[c.render() for c in calls]}")
-        c = calls[0]
-        fingers = 0.0 if c.name == "pick_at" else 1.0
-        return self.action_space.clip([a / self.scale for a in c.args] + [fingers])
+        return state_from_dicts(W.step(as_dict(state), [float(v) for v in action]), state)

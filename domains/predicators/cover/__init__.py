@@ -1,8 +1,8 @@
 """Predicators ``cover``, re-implemented from upstream's specification and checked against
 the golden fixtures (tests/test_cover.py). Model: :mod:`.env`; tasks: :mod:`.tasks`;
-predicates: :mod:`.predicates`; the primitive: :mod:`.skills`; banks: :mod:`.adapter`."""
+predicates: :mod:`.predicates`; the primitive: :mod:`.skills`; banks: :mod:`.domain`."""
 
-from .adapter import HORIZON, CoverDomain
+from .domain import HORIZON, CoverDomain
 from .env import CoverModel
 
 DOMAIN = CoverDomain

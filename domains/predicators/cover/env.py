@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from kintsugi.domain import PrimitiveCall
 from kintsugi.errors import DomainError
 
 from ..common import ActionSpace, EnvModel, State, Task
@@ -41,6 +40,7 @@ class CoverModel(EnvModel):
     predicates = PREDICATES
     goal_predicates = GOAL_PREDICATES
     action_space = ActionSpace((0.0,), (1.0,))
+    primitive_actions = skills.PRIMITIVE_ACTIONS
     primitives = skills.PRIMITIVES
     scale = 10**6
 
@@ -74,6 +74,3 @@ class CoverModel(EnvModel):
             if any(state.get(t, "pose") - state.get(t, "width") / 2 <= pose <= state.get(t, "pose") + state.get(t, "width") / 2 for t in state.names("target")):
                 return state.set(ROBOT_NAME, hand=pose).set(held, pose=new_pose, grasp=-1.0)
         return state
-
-    def action_from_calls(self, calls: tuple[PrimitiveCall, ...], state: State) -> np.ndarray:
-        return skills.action(calls, self.action_space, self.scale)

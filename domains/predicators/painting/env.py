@@ -16,32 +16,29 @@ operation has the smallest affinity:
 * ``place(X, Y, Z)``: ``pickplace = -1``: a place at (x, y, z).
 
 The other values are 0 (x defaults to the objects' x). Actions are clipped to the action
-space and cast to float32.
+space and cast to float32. The layout is :data:`PRIMITIVE_ACTIONS`; the shared
+:meth:`..common.EnvModel.action_from_calls` builds the action from it.
 """
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
-from kintsugi.domain import PrimitiveCall
-from kintsugi.errors import DomainError
-
-from ..common import ActionSpace, EnvModel, GroundAtom, ObjectState, ObjectType, Predicate, State, Task
+from ..common import ActionSpace, EnvModel, GroundAtom, ObjectState, ObjectType, Predicate, PrimitiveAction, State, Task
+from ..common import feature_dicts as as_dict
+from ..common import primitive_arities, state_from_dicts
 from . import world as W
 
 TYPES = {name: ObjectType(name, feats) for name, feats in W.FEATURES.items()}
 HORIZON = 100
-
-
-@functools.lru_cache(maxsize=256)
-def as_dict(state: State) -> W.State:
-    return {o.name: dict(zip(o.type.features, o.values)) for o in state.objects}
-
-
-def from_dict(d: W.State, like: State) -> State:
-    return State(tuple(ObjectState(o.name, o.type, o.dtype, tuple(d[o.name][f] for f in o.type.features)) for o in like.objects), like.extra)
+#: the action is ``(x, y, z, grasp, pickplace, wash, dry, colour)``
+PRIMITIVE_ACTIONS = {
+    "pick": PrimitiveAction((0, 1, 2, 3), ((4, 1.0),)),
+    "wash": PrimitiveAction((5,)),
+    "dry": PrimitiveAction((6,)),
+    "paint": PrimitiveAction((7,)),
+    "place": PrimitiveAction((0, 1, 2), ((4, -1.0),)),
+}
 
 
 def to_state(d: W.State) -> State:
@@ -92,7 +89,10 @@ class PaintingModel(EnvModel):
     )
     goal_predicates = ("InBox", "InShelf", "IsBoxColor", "IsShelfColor")
     action_space = ActionSpace(W.ACTION_LOW, W.ACTION_HIGH)
-    primitives = {"pick": 4, "wash": 1, "dry": 1, "paint": 1, "place": 3}
+    primitive_actions = PRIMITIVE_ACTIONS
+    primitives = primitive_arities(PRIMITIVE_ACTIONS)
+    #: x defaults to the objects' x
+    action_default = (W.OBJ_X, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     scale = 10**6
 
     def generate_tasks(self, rng: np.random.Generator, num: int, split: str) -> list[Task]:
@@ -101,22 +101,4 @@ class PaintingModel(EnvModel):
 
     def transition(self, state: State, action: np.ndarray) -> State:
         self.check_action(action)
-        return from_dict(W.step(as_dict(state), [float(v) for v in action]), state)
-
-    def action_from_calls(self, calls: tuple[PrimitiveCall, ...], state: State) -> np.ndarray:
-        if len(calls) != 1:
-            raise DomainError(f"painting: one primitive call per step expected, got {[c.render() for c in calls]}")
-        c = calls[0]
-        v = [a / self.scale for a in c.args]
-        a = [W.OBJ_X, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        if c.name == "pick":
-            a[0:4], a[4] = v, 1.0
-        elif c.name == "place":
-            a[0:3], a[4] = v, -1.0
-        elif c.name == "wash":
-            a[5] = v[0]
-        elif c.name == "dry":
-            a[6] = v[0]
-        else:
-            a[7] = v[0]
-        return self.action_space.clip(a)
+        return state_from_dicts(W.step(as_dict(state), [float(v) for v in action]), state)
