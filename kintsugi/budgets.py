@@ -208,17 +208,26 @@ def _guarded(engine: "Engine", budgets: Budgets, fn: Callable[[], T], what: str)
         if soft == resource.RLIM_INFINITY or cap < soft:
             resource.setrlimit(resource.RLIMIT_DATA, (cap, hard))
     t0 = time.monotonic()
-    token = _DOG.arm(budgets.grounding_s) if budgets.grounding_s is not None else None
+    token: int | None = None
     outcome, result, error = "ok", None, None
+    # every way out of fn() (a result, a budget, any other exception) passes through the
+    # withdrawal and the restore below: an error that skipped them would leave the watchdog
+    # armed (a stray timeout later, anywhere in the thread) and the data limit lowered for good
     try:
         try:
+            if budgets.grounding_s is not None:
+                token = _DOG.arm(budgets.grounding_s)
             result = fn()
         except MemoryError:
             outcome = "memory"
         except RuntimeError as e:
             outcome, error = ("memory", None) if "bad_alloc" in str(e) else ("error", e)
-    except _Timeout:
-        outcome = "timeout"
+        except _Timeout:
+            outcome = "timeout"
+        except BaseException as e:  # passed on unchanged once the guard is down
+            outcome, error = "error", e
+    except _Timeout:  # a timeout landing inside one of the handlers above
+        outcome = "timeout" if outcome == "ok" else outcome
     # withdraw the watchdog; a timeout delivered while doing so is the same timeout
     fired = False
     while token is not None:

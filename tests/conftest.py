@@ -18,3 +18,11 @@ def kitchen_engine():
     from kintsugi.engine import Engine
 
     return Engine.from_file(EXAMPLE_KB)
+
+
+def pytest_collection_modifyitems(config, items):
+    # the per-test timeout (pyproject.toml) guards the default run; whole-bank rollouts behind
+    # the slow marker get hours, unless the test names its own timeout
+    for item in items:
+        if item.get_closest_marker("slow") and not item.get_closest_marker("timeout"):
+            item.add_marker(pytest.mark.timeout(4 * 3600))

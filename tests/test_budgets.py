@@ -67,6 +67,26 @@ def test_guard_leaves_no_trace_on_decisions_within_budget():
     assert sum(range(10)) == 45
 
 
+@pytest.mark.parametrize("exc", [ValueError("boom"), EngineError("bad state"), KeyboardInterrupt()])
+def test_an_error_inside_the_decision_leaves_no_guard_behind(exc):
+    """An exception out of the guarded call passes through unchanged, and the data limit and the
+    watchdog are withdrawn first: nothing fires later, anywhere else in the thread."""
+    import resource
+
+    ok = Engine(kb_from_text(RUNAWAY.replace("c(N + 1) :- c(N).", "c(N + 1) :- c(N), N < 9."), "ok.kb"))
+    before = resource.getrlimit(resource.RLIMIT_DATA)
+
+    def boom():
+        raise exc
+
+    with pytest.raises(type(exc)):
+        call_guarded(ok, Budgets(grounding_s=0.3, grounding_mb=512), boom)
+    assert resource.getrlimit(resource.RLIMIT_DATA) == before
+    time.sleep(0.8)  # the deadline passes: no stray timeout lands here
+    assert resource.getrlimit(resource.RLIMIT_DATA) == before
+    assert call_guarded(ok, Budgets(grounding_s=0.3), lambda: ok.decide(STATE)).action == "go(a)"
+
+
 def test_solve_cli_returns_in_seconds_on_runaway_recursion(tmp_path):
     kb = tmp_path / "runaway.kb"
     kb.write_text(RUNAWAY, encoding="utf-8")
@@ -78,7 +98,6 @@ def test_solve_cli_returns_in_seconds_on_runaway_recursion(tmp_path):
     assert r.returncode == 2 and "grounding budget exceeded" in r.stderr and "L1.pred.c" in r.stderr
 
 
-@pytest.mark.slow  # known race (open): under a full suite the grounding watchdog intermittently leaves a runaway decision unstopped
 def test_run_records_a_budget_error_and_goes_on(tmp_path):
     """In a worker process: the runaway episode fails with the error, the run completes."""
     from kintsugi.backends import BackendConfig
@@ -109,7 +128,6 @@ SLOW_DIFF = {
 }
 
 
-@pytest.mark.slow  # known race (open): under a full suite the grounding watchdog intermittently leaves a runaway decision unstopped
 @pytest.mark.parametrize("smoke", [1, 0])
 def test_gate_rejects_budget_exceeded_and_keeps_kb_and_ledger_consistent(tmp_path, root, smoke):
     from kintsugi.backends import BackendConfig
