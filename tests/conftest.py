@@ -1,4 +1,5 @@
 import os
+import resource
 from pathlib import Path
 
 import pytest
@@ -26,3 +27,15 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("slow") and not item.get_closest_marker("timeout"):
             item.add_marker(pytest.mark.timeout(4 * 3600))
+
+
+@pytest.fixture(autouse=True)
+def _data_limit_unchanged():
+    """The grounding guard lowers the process's data limit around each decision; a limit left
+    lowered breaks whatever runs next (a browser, MuJoCo), so the test that leaves it fails."""
+    before = resource.getrlimit(resource.RLIMIT_DATA)
+    yield
+    after = resource.getrlimit(resource.RLIMIT_DATA)
+    if after != before:
+        resource.setrlimit(resource.RLIMIT_DATA, before)
+        pytest.fail(f"the test left the process's data limit at {after} (it was {before})")
