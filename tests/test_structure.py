@@ -138,3 +138,85 @@ def test_only_the_known_core_modules_import_the_harness():
 
 def test_the_reference_oracle_is_not_in_the_runtime_package():
     assert "kintsugi.reference" not in MODULES
+
+
+# ------------------------------------------------------------------ one layout for every domain
+
+#: the files every domain folder has (domains/README.md): registration, the Domain subclass,
+#: the environment adapter, the S0 contract, and what a reader needs to know
+DOMAIN_LAYOUT = ("__init__.py", "domain.py", "env.py", "contract.kb", "README.md")
+
+
+def missing_layout_files(folder: Path) -> list[str]:
+    return [f for f in DOMAIN_LAYOUT if not (folder / f).is_file()]
+
+
+def _domain_folder(module: str) -> Path:
+    assert module.startswith("kintsugi.domains."), module
+    return ROOT / "domains" / Path(*module.split(".")[2:])
+
+
+def _builtin_domains() -> dict[str, str]:
+    from kintsugi.registry import BUILTIN_DOMAINS
+
+    return dict(BUILTIN_DOMAINS)
+
+
+def test_the_layout_check_reports_a_missing_file(tmp_path):
+    for f in DOMAIN_LAYOUT:
+        (tmp_path / f).write_text("", encoding="utf-8")
+    assert missing_layout_files(tmp_path) == []
+    (tmp_path / "env.py").unlink()
+    (tmp_path / "README.md").unlink()
+    assert missing_layout_files(tmp_path) == ["env.py", "README.md"]
+
+
+def test_every_registered_domain_is_a_builtin_folder():
+    from kintsugi.registry import domain_names
+
+    assert sorted(domain_names()) == sorted(_builtin_domains())
+
+
+@pytest.mark.parametrize("name, module", sorted(_builtin_domains().items()))
+def test_every_domain_folder_has_the_same_shape(name, module):
+    folder = _domain_folder(module)
+    assert folder.is_dir(), f"{name}: no folder {folder}"
+    assert missing_layout_files(folder) == [], f"{name} ({folder.relative_to(ROOT)}) lacks files of the domain layout"
+    # the domain class lives in domain.py and is what __init__.py registers
+    from kintsugi.registry import get_domain
+
+    cls = type(get_domain(name))
+    assert cls.__module__ == f"{module}.domain" and cls.name == name
+
+
+def test_the_domains_readme_lists_every_domain():
+    text = (ROOT / "domains" / "README.md").read_text(encoding="utf-8")
+    for name, module in _builtin_domains().items():
+        folder = _domain_folder(module).relative_to(ROOT / "domains").as_posix()
+        assert f"| `{name}` | `{folder}/` |" in text, name
+
+
+#: a domain imports the engine, its own package and what its family shares; the only edge
+#: between two domains: pybullet_cover reuses cover's model, predicates and tasks
+KNOWN_CROSS_DOMAIN = ["kintsugi.domains.predicators.pybullet_cover -> kintsugi.domains.predicators.cover"]
+SHARED_DOMAIN_MODULES = ("kintsugi.domains.predicators.common",)
+
+
+def test_domains_import_no_other_domain_nor_the_harness_or_the_cli():
+    graph = import_graph()
+    packages = sorted(_builtin_domains().values(), key=len, reverse=True)
+
+    def owner(m: str) -> str | None:
+        return next((p for p in packages if m == p or m.startswith(p + ".")), None)
+
+    cross, app = set(), []
+    for m, deps in graph.items():
+        if not m.startswith("kintsugi.domains."):
+            continue
+        for d in deps:
+            if d.startswith(("kintsugi.harness", "kintsugi.cli", "kintsugi.commands")):
+                app.append(f"{m} -> {d}")
+            if d.startswith("kintsugi.domains.") and d not in SHARED_DOMAIN_MODULES and owner(m) and owner(d) and owner(d) != owner(m):
+                cross.add(f"{owner(m)} -> {owner(d)}")
+    assert app == []
+    assert sorted(cross) == KNOWN_CROSS_DOMAIN
