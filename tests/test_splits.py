@@ -200,3 +200,15 @@ def test_cli_refuses_robosuite_heldout_with_exit_5_and_writes_nothing(command, t
     err = capsys.readouterr().err
     assert rc == EXIT_DOMAIN_ERROR == 5 and "held-out split 'heldout'" in err and "--allow-heldout" in err
     assert not run_dir.exists()
+
+
+@pytest.mark.skipif(__import__("importlib.util").util.find_spec("robosuite") is None, reason="robosuite not installed")
+def test_robosuite_episodes_use_the_seeds_their_split_declares():
+    # episodes() only checks that robosuite is installed; no environment is built
+    d = get_domain("robosuite")
+    held = d.episodes("Lift", split="heldout", episodes=3)
+    assert [(s.episode_id, s.seed) for s in held] == [("lift/heldout/10000", 10000), ("lift/heldout/10001", 10001), ("lift/heldout/10002", 10002)]
+    train = d.episodes("core", episodes=2)
+    assert {s.seed for s in train} == {0, 1} and all(d.split_of("core") == s.params["split"] == "train" for s in train)
+    (one,) = d.episodes("Lift@10005")
+    assert one.seed == 10005 and d.split_of("Lift@10005") == "heldout"
