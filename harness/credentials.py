@@ -6,6 +6,12 @@ Nothing here imports litellm (importing it takes seconds); the model table is li
 own offline cost map (``model_prices_and_context_window_backup.json``), read as JSON.
 Set ``KINTSUGI_LITELLM_NO_PRECHECK=1`` to skip the check (a self-hosted deployment
 configured through litellm's own environment variables, say).
+
+A self-hosted OpenAI-compatible server (llama-cpp-python, vLLM, a litellm proxy) is named
+with ``api_base`` (``kintsugi evolve --api-base URL``, or ``KINTSUGI_LITELLM_API_BASE``):
+the request then never goes to the provider, so the provider's key is not required and the
+model name after the provider prefix is the server's own (``openai/<alias>``); the prefix
+must still be one litellm routes. Without ``api_base`` nothing changes.
 """
 
 from __future__ import annotations
@@ -48,7 +54,7 @@ class CredentialError(Exception):
 def model_table() -> dict[str, dict]:
     spec = importlib.util.find_spec("litellm")
     if spec is None or not spec.submodule_search_locations:
-        raise CredentialError("litellm is not installed: pip install -e '.[llm]' (or pip install litellm)")
+        raise CredentialError("litellm is not installed: pip install -e '.[harness]' (or pip install litellm)")
     path = Path(list(spec.submodule_search_locations)[0]) / "model_prices_and_context_window_backup.json"
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -69,9 +75,10 @@ def provider_of(model: str) -> str | None:
     return None
 
 
-def check(model: str, environ=None) -> str:
+def check(model: str, environ=None, api_base: str | None = None) -> str:
     """The provider of ``model``; raises :class:`CredentialError` when the model is unknown
-    or its provider's key is not set."""
+    or its provider's key is not set. With ``api_base`` (a self-hosted server) only the
+    provider prefix is checked."""
     env = os.environ if environ is None else environ
     if env.get("KINTSUGI_LITELLM_NO_PRECHECK"):
         return "unchecked"
@@ -87,6 +94,8 @@ def check(model: str, environ=None) -> str:
             "claude-sonnet-4-5, gemini/gemini-2.5-pro) or a provider prefix (ollama/llama3, openrouter/...); "
             "KINTSUGI_LITELLM_NO_PRECHECK=1 skips this check"
         )
+    if api_base:  # the server named there answers, not the provider: no provider key, any model name
+        return provider
     bare = model.partition("/")[2] if "/" in model and model not in table else model
     if provider in PROVIDER_KEYS and model not in table and bare not in table and f"{provider}/{bare}" not in table:
         close = difflib.get_close_matches(bare, [k.partition("/")[2] if "/" in k else k for k, v in table.items() if v.get("litellm_provider") == provider], n=3, cutoff=0.75)

@@ -3,7 +3,10 @@
 * ``replay:<proposals.jsonl>``: each line is one proposal, submitted as it is (a KBDiff
   object, or ``{"raw": "..."}`` for text that is not even JSON, as real editors produce).
 * ``litellm:<model>``: any model string litellm accepts. The model works only through the
-  sandbox tools (function calling) and ends its turn with ``submit_diff``.
+  sandbox tools (function calling) and ends its turn with ``submit_diff``. With ``api_base``
+  (``--api-base URL`` or ``KINTSUGI_LITELLM_API_BASE``) the requests go to that
+  OpenAI-compatible server instead (``litellm:openai/<alias>``): no provider key is needed
+  or sent; ``KINTSUGI_LITELLM_API_KEY`` is sent if the server wants one.
 * ``mock:<responses.jsonl>``: the same litellm client path, with each assistant turn taken
   from the file through litellm's ``mock_response`` / ``mock_tool_calls``. No network.
 * ``search[:seed=N,...]``: no model; candidates from the failure evidence, pre-screened on
@@ -116,7 +119,10 @@ class LiteLLMEditor(Editor):
 
     name = "litellm"
 
-    def __init__(self, model: str, *, mock_turns: list[dict] | None = None, max_turns: int = 12, timeout: float = 120.0, retries: int = 4, backoff: float = 2.0, temperature: float = 0.0):
+    def __init__(
+        self, model: str, *, mock_turns: list[dict] | None = None, max_turns: int = 12, timeout: float = 120.0, retries: int = 4,
+        backoff: float = 2.0, temperature: float = 0.0, api_base: str | None = None, completion_kwargs: dict | None = None,
+    ):
         super().__init__()
         os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
         self.model = model
@@ -126,13 +132,17 @@ class LiteLLMEditor(Editor):
         self.retries = retries
         self.backoff = backoff
         self.temperature = temperature
+        #: a self-hosted OpenAI-compatible server (None: the provider litellm routes the model to)
+        self.api_base = api_base or None
+        #: further keyword arguments of every litellm.completion call (max_tokens, tool_choice, ...)
+        self.completion_kwargs = dict(completion_kwargs or {})
         if mock_turns is not None:
             self.name = "mock"
         else:  # fail now, not after retries: unknown model or missing API key
             from .credentials import CredentialError, check
 
             try:
-                self.provider = check(model)
+                self.provider = check(model, api_base=self.api_base)
             except CredentialError as e:
                 raise EditorError(str(e)) from None
         #: the messages of every round, for the run directory and for tests
@@ -144,6 +154,12 @@ class LiteLLMEditor(Editor):
         from .credentials import permanent
 
         kwargs: dict[str, Any] = dict(model=self.model, messages=messages, tools=TOOLS, timeout=self.timeout, temperature=self.temperature)
+        if self.api_base:
+            # the provider's own key is never sent to another server; OpenAI-compatible
+            # servers (llama-cpp-python's function-calling handler) offer the tools only
+            # when tool_choice is given, "auto" being OpenAI's default anyway
+            kwargs.update(api_base=self.api_base, api_key=os.environ.get("KINTSUGI_LITELLM_API_KEY") or "no-key", tool_choice="auto")
+        kwargs.update(self.completion_kwargs)
         if self.mock_turns is not None:
             if not self.mock_turns:
                 return None
@@ -170,15 +186,16 @@ class LiteLLMEditor(Editor):
                 continue
             usage = getattr(resp, "usage", None)
             try:
-                cost = float(litellm.completion_cost(completion_response=resp))
-            except Exception:
-                cost = 0.0
+                cost, priced = float(litellm.completion_cost(completion_response=resp)), True
+            except Exception:  # a model litellm has no price for (a local server's): tokens only
+                cost, priced = 0.0, False
             self.calls.append(
                 {
                     "model": self.model,
                     "prompt_tokens": getattr(usage, "prompt_tokens", 0) or 0,
                     "completion_tokens": getattr(usage, "completion_tokens", 0) or 0,
                     "cost_usd": cost,
+                    "priced": priced,
                     "latency_s": round(time.perf_counter() - t0, 3),
                     "attempts": attempt + 1,
                 }
@@ -229,7 +246,9 @@ class LiteLLMEditor(Editor):
         return "no diff submitted within the turn limit"
 
 
-def make_editor(spec: str) -> Editor:
+def make_editor(spec: str, *, api_base: str | None = None, timeout: float | None = None, max_turns: int | None = None) -> Editor:
+    """The editor a spec names; ``api_base``, ``timeout`` and ``max_turns`` apply to
+    ``litellm:`` (``api_base`` defaults to ``KINTSUGI_LITELLM_API_BASE``)."""
     kind, _, arg = spec.partition(":")
     if kind == "search":
         from .search import parse_spec
@@ -240,7 +259,16 @@ def make_editor(spec: str) -> Editor:
     if kind == "replay":
         return ReplayEditor(arg)
     if kind == "litellm":
-        return LiteLLMEditor(arg)
+        opts: dict[str, Any] = {"api_base": api_base or os.environ.get("KINTSUGI_LITELLM_API_BASE") or None}
+        if timeout is not None:
+            if timeout <= 0:
+                raise EditorError(f"the request timeout must be positive, not {timeout}")
+            opts["timeout"] = timeout
+        if max_turns is not None:
+            if max_turns < 1:
+                raise EditorError(f"the turn limit must be at least 1, not {max_turns}")
+            opts["max_turns"] = max_turns
+        return LiteLLMEditor(arg, **opts)
     if kind == "mock":
         try:
             turns = [json.loads(l) for l in Path(arg).read_text(encoding="utf-8").splitlines() if l.strip()]

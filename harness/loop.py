@@ -22,7 +22,7 @@ from kintsugi.syntax import format_kb
 from kintsugi.domain import BankOptions
 from kintsugi.verifier import Bank, Verifier, guard_heldout, measure
 
-from .editors import Editor, Round
+from .editors import Editor, EditorError, Round
 from .evidence import FILE_NAME as POINTS_FILE, failure_points, write_points
 from .export import export_markdown
 from .sandbox import Sandbox
@@ -75,8 +75,9 @@ def evolve(
     budget_episodes: int | None = None,
     banks: tuple[Bank, Bank] | None = None,
     max_accepted: int | None = None,
-    out=sys.stderr,
+    out=None,
 ) -> EvolveResult:
+    out = out or sys.stderr  # looked up now: a replaced sys.stderr (tests, notebooks) is honoured
     # refuse held-out tuning before anything is written
     guard_heldout(*(banks or (Bank(domain, focus, limit, BankOptions(split, episodes)), Bank(domain, protect, limit, BankOptions(split, episodes)))), allow_heldout)
     run_dir = Path(run_dir).resolve()
@@ -117,6 +118,7 @@ def evolve(
     print(f"round 0: scaffold {kb_sha(active)[:12]}: focus {focus} solved {m0.solved}/{m0.total}", file=out)
     accepted = 0
     feedback = ""
+    editor_error: dict | None = None
     for k in range(1, rounds + 1):
         if budget_episodes is not None and ledger.budget(run_id)["eval_episodes"] >= budget_episodes:
             print(f"round {k}: the episode budget ({budget_episodes}) is spent", file=out)
@@ -128,7 +130,12 @@ def evolve(
         (run_dir / "summaries" / f"round_{k:03d}.md").write_text(summary, encoding="utf-8")
         (run_dir / "summaries" / "latest.md").write_text(summary, encoding="utf-8")
         box.write_vocabulary(load_kb(box.kb_path))
-        proposal = editor.propose(Round(k, box, feedback, run_verifier))
+        try:
+            proposal = editor.propose(Round(k, box, feedback, run_verifier))
+        except EditorError as e:  # the model failed (timeouts, server down, bad key): no proposal this round
+            editor_error = {"round": k, "error": str(e)}
+            print(f"round {k}: the editor failed, the run stops: {e}", file=out)
+            break
         if proposal is None:
             print(f"round {k}: the editor has no more proposals", file=out)
             break
@@ -165,6 +172,8 @@ def evolve(
     result.final_focus = (mf.solved, mf.total)
     result.budget = ledger.budget(run_id)
     man.update(editor_accounting=editor.accounting(), final_sha=kb_sha(active), final_focus={"solved": mf.solved, "total": mf.total}, budget=result.budget, finished=time.time())
+    if editor_error:
+        man["editor_error"] = editor_error
     ledger.update_run(run_id, man)
     (run_dir / "manifest.json").write_text(json.dumps({"run_id": run_id, **man}, indent=2, sort_keys=True, default=str) + "\n", encoding="utf-8")
     (run_dir / "budget.json").write_text(json.dumps(result.budget, indent=2) + "\n", encoding="utf-8")
@@ -177,6 +186,10 @@ def evolve(
     print(f"final: focus {focus} solved {mf.solved}/{mf.total}", file=out)
     print(f"{'attempted':>10} {'apply failed':>13} {'verifier rejected':>18} {'accepted':>9} {'eval episodes':>14}", file=out)
     print(f"{b['attempted']:>10} {b['apply_failed']:>13} {b['verifier_rejected']:>18} {b['accepted']:>9} {b['eval_episodes']:>14}", file=out)
+    if editor_error:  # everything up to the failed round is written; the caller gets the error
+        err = EditorError(f"round {editor_error['round']}: {editor_error['error']} (the rounds before it are in {run_dir})")
+        err.result = result  # type: ignore[attr-defined]
+        raise err
     return result
 
 

@@ -143,7 +143,7 @@ def cmd_evolve(args) -> int:
 
     run_dir = args.run_dir or Path("runs") / f"evolve-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
     result = evolve(
-        args.domain, args.kb, make_editor(args.editor), focus=args.focus, protect=args.protect, run_dir=run_dir,
+        args.domain, args.kb, make_editor(args.editor, api_base=args.api_base, timeout=args.llm_timeout, max_turns=args.max_turns), focus=args.focus, protect=args.protect, run_dir=run_dir,
         rounds=args.rounds, health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit,
         split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=_backend(args),
     )
@@ -228,6 +228,10 @@ def register(add) -> None:
     sp.add_argument("--editor", required=True, help="litellm:<model> | replay:<proposals.jsonl> | mock:<responses.jsonl> | search[:seed=N]")
     sp.add_argument("--rounds", type=int, default=20)
     sp.add_argument("--run-dir", help="sandbox run directory (default runs/evolve-...)")
+    sp.add_argument("--api-base", help="litellm editor: an OpenAI-compatible server to send the requests to, e.g. http://127.0.0.1:8765/v1 "
+                    "with --editor litellm:openai/<alias> (no provider key needed or sent; default $KINTSUGI_LITELLM_API_BASE)")
+    sp.add_argument("--llm-timeout", type=float, help="litellm editor: seconds per model request (default 120); a request that times out is retried, then the run stops (exit 1)")
+    sp.add_argument("--max-turns", type=int, help="litellm editor: model turns per round before the round counts as no diff (default 12)")
     verifier_args(sp)
 
     sp = add("repair", "repair a KB from its failure traces with the search editor (no LLM); every candidate goes through the gate", cmd_repair)
