@@ -27,6 +27,7 @@ from typing import Any, Callable
 
 from .budgets import DEFAULT_BUDGETS, Budgets
 from .domain import EpisodeSpec
+from .episode import EpisodeRecord, run_episode
 from .errors import DomainError, KintsugiError
 
 BACKENDS = ("local", "ray")
@@ -149,8 +150,6 @@ class EpisodeWorker:
         return os.getpid()
 
     def run(self, spec: EpisodeSpec):
-        from .runner import run_episode
-
         rec = run_episode(self.engine, self.domain, spec, budgets=self.budgets, **self.episode_kw)
         if rec.error_kind == "budget":
             self.engine = self._build()  # a decision cut short may leave half-built caches
@@ -164,8 +163,6 @@ class EpisodeWorker:
 
 
 def crashed_record(spec: EpisodeSpec, how: str, attempts: int):
-    from .runner import EpisodeRecord
-
     return EpisodeRecord(
         spec.episode_id, spec.family, False, 0,
         error=f"WorkerCrashed: the worker running this episode died ({how}) on each of {attempts} attempt(s)", error_kind="crashed",
@@ -173,8 +170,6 @@ def crashed_record(spec: EpisodeSpec, how: str, attempts: int):
 
 
 def killed_record(spec: EpisodeSpec, budgets: Budgets):
-    from .runner import EpisodeRecord
-
     return EpisodeRecord(
         spec.episode_id, spec.family, False, 0,
         error=f"BudgetError: episode wall budget exceeded: the episode did not come back within {budgets.kill_after():.0f} s "
@@ -236,7 +231,7 @@ def run_specs(
 ) -> list:
     """Run every episode on the configured backend; records come back in bank order.
 
-    ``episode_kw`` are further keyword arguments of :func:`kintsugi.runner.run_episode`
+    ``episode_kw`` are further keyword arguments of :func:`kintsugi.episode.run_episode`
     (``save_states``, ``save_traces``); ``on_record(rec)`` is called as each episode finishes (in completion order),
     ``on_start(spec, pid)`` when an episode is handed to the worker process ``pid``."""
     from .engine import Engine

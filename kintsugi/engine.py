@@ -21,13 +21,10 @@ so a repeated symbolic state costs a dictionary lookup.
 
 from __future__ import annotations
 
-import functools
-import json
 import re
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable
 
 import clingo
 import clingo.ast
@@ -37,105 +34,19 @@ from .checker import BUILTIN_DERIVED_KEY, Checked, check
 from .compiler import Candidate, Program, compile_kb
 from .domain import PrimitiveCall
 from .errors import EngineError, StateError
+from .facts import IDENT_RE, State, fact_to_asp, fact_to_symbol, symbol_to_fact, symbol_to_value, value_to_asp, value_to_symbol
 from .fastpath import FastPath, Unsupported
-from .proof import Model, ProofNode, Prover, WhyNot, blocking_literal, evaluate, ground_atom, index_clauses, name_anonymous, partial_text
+from .proof import Model, ProofNode, Prover, WhyNot, evaluate, index_clauses, name_anonymous, partial_text
+from .states import load_state, parse_asp_state
 from .syntax import kb_from_modules, load_modules
+from .whynot import render_decision, why_not
 
-IDENT_RE = re.compile(r"[a-z_][A-Za-z0-9_']*\Z")
+__all__ = [
+    "CACHE_SIZE", "ENGINE_CHOICES", "ENGINE_ENV", "Decision", "Engine", "IDENT_RE", "State", "default_fast", "fact_to_asp", "fact_to_symbol",
+    "load_state", "parse_asp_state", "symbol_to_fact", "symbol_to_value", "trace_within_kb", "value_to_asp", "value_to_symbol",
+]
+
 CACHE_SIZE = 4096
-
-
-# ------------------------------------------------------------------ values
-
-
-def value_to_asp(v: Any) -> str:
-    if isinstance(v, bool):
-        raise StateError(f"booleans are not fact arguments: {v!r}")
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, str):
-        return v if IDENT_RE.match(v) and not v.startswith("k_") else ir.quote(v)
-    if isinstance(v, (list, tuple)) and v and isinstance(v[0], str):
-        return f"{v[0]}({','.join(value_to_asp(x) for x in v[1:])})"
-    raise StateError(f"unsupported fact argument {v!r} (use int, str or [name, args...])")
-
-
-def symbol_to_value(s: clingo.Symbol) -> Any:
-    if s.type == clingo.SymbolType.Number:
-        return s.number
-    if s.type == clingo.SymbolType.String:
-        return s.string
-    if s.type == clingo.SymbolType.Function and not s.arguments and s.name:
-        return s.name
-    return str(s)
-
-
-@functools.lru_cache(maxsize=1 << 16)
-def fact_to_asp(fact: tuple) -> str:
-    if not fact or not isinstance(fact[0], str) or not IDENT_RE.match(fact[0]):
-        raise StateError(f"a fact is [predicate, args...] with a lowercase predicate name, got {list(fact)!r}")
-    if len(fact) == 1:
-        return fact[0]
-    return f"{fact[0]}({','.join(value_to_asp(v) for v in fact[1:])})"
-
-
-def value_to_symbol(v: Any) -> clingo.Symbol:
-    if isinstance(v, int):
-        return clingo.Number(v)
-    if isinstance(v, str):
-        return clingo.Function(v) if IDENT_RE.match(v) and not v.startswith("k_") else clingo.String(v)
-    return clingo.Function(v[0], [value_to_symbol(x) for x in v[1:]])
-
-
-def fact_to_symbol(fact: tuple) -> clingo.Symbol:
-    return clingo.Function(fact[0], [value_to_symbol(v) for v in fact[1:]])
-
-
-def symbol_to_fact(s: clingo.Symbol) -> tuple:
-    return (s.name, *(symbol_to_value(a) if a.type != clingo.SymbolType.Function or not a.arguments else _compound(a) for a in s.arguments))
-
-
-def _compound(s: clingo.Symbol):
-    return [s.name, *(symbol_to_value(a) if a.type != clingo.SymbolType.Function or not a.arguments else _compound(a) for a in s.arguments)]
-
-
-def _freeze(v):
-    return tuple(_freeze(x) for x in v) if isinstance(v, (list, tuple)) else v
-
-
-# ------------------------------------------------------------------ state
-
-
-@dataclass(frozen=True)
-class State:
-    """Facts given to one decision: S0 raw facts and the previous step's L0 fields."""
-
-    facts: tuple[tuple, ...] = ()
-    prev: tuple[tuple, ...] = ()
-
-    @staticmethod
-    def of(facts: Iterable[tuple] = (), prev: Iterable[tuple] = ()) -> "State":
-        key = lambda f: tuple((type(x).__name__, str(x)) for x in f)  # noqa: E731
-        return State(
-            tuple(sorted({_freeze(f) for f in facts}, key=key)),
-            tuple(sorted({_freeze(f) for f in prev}, key=key)),
-        )
-
-    def to_json(self) -> dict:
-        return {"facts": [list(f) for f in self.facts], "prev": [list(f) for f in self.prev]}
-
-
-def load_state(path: str | Path) -> State:
-    """Read a state file (``-`` for stdin): JSON or ASP facts; see docs/STATE.md."""
-    from .states import load_state as _load
-
-    return _load(path)
-
-
-def parse_asp_state(text: str, name: str = "<state>") -> State:
-    from .states import parse_asp_state as _parse
-
-    return _parse(text, name)
 
 
 # ------------------------------------------------------------------ decisions
@@ -178,8 +89,6 @@ class Decision:
         }
 
     def render(self) -> str:
-        from .whynot import render_decision
-
         return render_decision(self)
 
 
@@ -459,6 +368,4 @@ class Engine:
         return tuple(sorted(out))
 
     def _why_not(self, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
-        from .whynot import why_not
-
         return why_not(self, model, winner, prover)

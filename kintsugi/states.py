@@ -16,6 +16,7 @@ import clingo
 import clingo.ast
 
 from .errors import StateError
+from .facts import State, fact_to_asp, symbol_to_fact
 
 #: top-level keys of a JSON state; ``decision`` (written by ``run --save-states``) and
 #: ``note`` are informational and ignored when the state is read
@@ -52,8 +53,6 @@ def load_state(path: str | Path):
 
 
 def parse_json_state(text: str, name: str = "<state>"):
-    from .engine import State
-
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:
@@ -94,8 +93,6 @@ _LOC = re.compile(r"^<[a-z]+>:(\d+):(\d+)(?:-(\d+))?(?::(\d+))?:\s*(.*)$")
 
 def parse_asp_state(text: str, name: str = "<state>"):
     """ASP facts (``at(kitchen). prev(did(go(kitchen))).``); errors carry ``name:line:col``."""
-    from .engine import State, symbol_to_fact
-
     messages: list[str] = []
 
     def log(code, msg):
@@ -188,8 +185,6 @@ def check_constants(checked, state) -> None:
                 if not pool or not isinstance(v, str):
                     continue
                 if v not in pool:
-                    from .engine import fact_to_asp
-
                     quoted = " (a string: constants start with a lowercase letter)" if not re.match(r"[a-z]", v) else ""
                     raise StateError(
                         f"{part} {fact_to_asp(f)}: argument {i} {v!r} is not a declared {t}{quoted}; "

@@ -16,16 +16,24 @@ program and solved model, and nothing here runs on a rollout's hot path unless a
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable
+from typing import Iterable, Protocol
 
 import clingo
 
 from . import ir
-from .compiler import Candidate
+from .checker import Checked
+from .compiler import Candidate, Program
 from .proof import Failure, Model, Prover, WhyNot, _aggregate, _filter, _vars, evaluate, ground_atom, unify_args
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .engine import Engine
+
+class Compiled(Protocol):
+    """What an explanation reads of an engine (:class:`kintsugi.engine.Engine` is one)."""
+
+    checked: Checked
+    program: Program
+    #: predicate name -> entry key, of L0 fields (read through ``prev``) and of every predicate
+    field_keys: dict[str, str]
+    derived_keys: dict[str, str]
 
 Sub = dict[str, clingo.Symbol]
 #: distinct ground instances shown per failing literal
@@ -274,7 +282,7 @@ def _side_vars_atom(l: ir.AtomLit) -> set[str]:
 class Explainer:
     """Builds the parts of each candidate from the KB as written (not the compiled clauses)."""
 
-    def __init__(self, engine: "Engine", model: Model):
+    def __init__(self, engine: Compiled, model: Model):
         self.e = engine
         self.c = engine.checked
         self.model = model
@@ -386,7 +394,7 @@ class Explainer:
         return fails
 
 
-def why_not(engine: "Engine", model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
+def why_not(engine: Compiled, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
     ex = Explainer(engine, model)
     out = []
     fired_ids = {s.arguments[0].number for s in model.lookup("k_fires", 3)}

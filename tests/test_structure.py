@@ -107,8 +107,6 @@ def test_the_walker_finds_a_cycle_when_there_is_one():
 #: cycles that remain (function-level imports); this list may only shrink: a new cycle fails,
 #: and a cycle that is gone must be removed from here
 KNOWN_CYCLES = [
-    ["kintsugi.backends", "kintsugi.runner"],
-    ["kintsugi.engine", "kintsugi.states", "kintsugi.whynot"],
     ["kintsugi.harness.editors", "kintsugi.harness.search", "kintsugi.harness.search.editor"],
 ]
 
