@@ -32,6 +32,8 @@ class _Writer:
         self.consts: list[Any] = []
         self.h = helpers
         self.n = 0
+        #: per-call caches of a relation's tuples or index, set on first reach (``name = None`` up front)
+        self.cached: list[str] = []
 
     def emit(self, text: str) -> None:
         self.lines.append("    " * self.depth + text)
@@ -39,6 +41,15 @@ class _Writer:
     def tmp(self) -> str:
         self.n += 1
         return f"t{self.n}"
+
+    def rel_part(self, key: tuple, what: str) -> str:
+        """A local holding ``ev.rel(key).<what>``, fetched where the loop is first reached
+        (a relation is computed only when a clause needs it) and reused for the rest of the
+        call: the relations a clause reads do not change while it runs."""
+        name = f"r{len(self.cached) + 1}"
+        self.cached.append(name)
+        self.emit(f"if {name} is None: {name} = ev.rel({key!r}).{what}")
+        return name
 
     def const(self, v: Any) -> str:
         self.consts.append(v)
@@ -113,9 +124,10 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
                 if any(p[1] for p in parts):
                     t = w.tmp()
                     w.emit(f"{t} = {tup}")
-                    w.emit(f"if None in {t} or {t} in ev.rel({key!r}).tuples: continue")
-                else:
-                    w.emit(f"if {tup} in ev.rel({key!r}).tuples: continue")
+                    w.emit(f"if None in {t}: continue")
+                    tup = t
+                rows = w.rel_part(key, "tuples")
+                w.emit(f"if {tup} in {rows}: continue")
                 continue
             row = w.tmp()
             if key == ("k_fires", 3) and isinstance(args[0], ir.Int) and not l.prev:
@@ -133,9 +145,11 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
                     w.emit(f"{t} = {vals}")
                     w.emit(f"if None in {t}: continue")
                     vals = t
-                w.emit(f"for {row} in ev.rel({key!r}).lookup({tuple(ground)!r}, {vals}):")
+                idx = w.rel_part(key, f"index({tuple(ground)!r})")
+                w.emit(f"for {row} in {idx}.get({vals}, ()):")
             else:
-                w.emit(f"for {row} in ev.rel({key!r}).tuples:")
+                rows = w.rel_part(key, "tuples")
+                w.emit(f"for {row} in {rows}:")
             w.depth += 1
             for i, a in enumerate(args):
                 if i not in ground:
@@ -178,7 +192,8 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
         w.emit(f"if None not in {t}: out.append({t})")
     else:
         w.emit(f"out.append({tup})")
-    src = "def clause(ev):\n    out = []\n" + "\n".join(w.lines) + "\n    return out\n"
+    pre = "".join(f"    {name} = None\n" for name in w.cached)
+    src = "def clause(ev):\n    out = []\n" + pre + "\n".join(w.lines) + "\n    return out\n"
     scope = dict(helpers)
     scope["K"] = w.consts
     scope["ONCE"] = (0,)

@@ -544,13 +544,17 @@ class Rel:
         self.syms: list | None = None
 
     def lookup(self, pos: tuple[int, ...], vals: tuple) -> list:
+        return self.index(pos).get(vals, ())
+
+    def index(self, pos: tuple[int, ...]) -> dict:
+        """The tuples by their values at ``pos`` (built on first use, dropped when the relation grows)."""
         idx = self._idx.get(pos)
         if idx is None:
             idx = {}
             for t in self.tuples:
-                idx.setdefault(tuple(t[p] for p in pos), []).append(t)
+                idx.setdefault(tuple([t[p] for p in pos]), []).append(t)
             self._idx[pos] = idx
-        return idx.get(vals, ())
+        return idx
 
 
 EMPTY = Rel()

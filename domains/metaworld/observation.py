@@ -80,20 +80,35 @@ def raw_facts(obs: Sequence[float], task: str, q: Quantization = DEFAULT_Q) -> t
     """S0 facts of one observation, in a fixed order."""
     if len(obs) != OBS_DIM:
         raise ValueError(f"a MetaWorld observation has {OBS_DIM} numbers, got {len(obs)}")
+    v = _floats(obs)
+    floor = math.floor  # quantize(), inlined: same arithmetic
     facts: list[tuple] = [("task_name", task)]
     for part, i in POS_SLICES.items():
         step = q.hand_mm if part == "hand" else q.pos_mm
         for k, axis in enumerate(AXES):
-            facts.append(("pos", part, axis, quantize(float(obs[i + k]) * 1000.0, step)))
+            facts.append(("pos", part, axis, int(floor(v[i + k] * 1000.0 / step + 0.5)) * step + 0))
+    step = q.quat_milli
     for part, i in QUAT_SLICES.items():
         for k, comp in enumerate(QCOMP):
-            facts.append(("quat", part, comp, quantize(float(obs[i + k]) * 1000.0, q.quat_milli)))
-    facts.append(("opening", quantize(float(obs[OPENING]) * 100.0, q.open_pct)))
+            facts.append(("quat", part, comp, int(floor(v[i + k] * 1000.0 / step + 0.5)) * step + 0))
+    facts.append(("opening", quantize(v[OPENING] * 100.0, q.open_pct)))
     return tuple(facts)
+
+
+def _floats(obs: Sequence[float]) -> list[float]:
+    """The observation as Python floats (the same doubles; indexing a NumPy array element by
+    element is several times slower than one ``tolist``)."""
+    tolist = getattr(obs, "tolist", None)
+    return [float(x) for x in (tolist() if tolist is not None else obs)]
 
 
 def describe(obs: Sequence[float]) -> str:
     """A one-line human summary of an observation (mm), for logs."""
-    n = named(obs)
-    mm = lambda v: "(" + ", ".join(f"{1000 * x:.0f}" for x in v) + ")"  # noqa: E731
-    return f"hand {mm(n['hand'])} open {100 * n['opening'][0]:.0f}% obj1 {mm(n['obj1'])} obj2 {mm(n['obj2'])} goal {mm(n['goal'])}"
+    if len(obs) != OBS_DIM:
+        raise ValueError(f"a MetaWorld observation has {OBS_DIM} numbers, got {len(obs)}")
+    v = _floats(obs)
+
+    def mm(i: int) -> str:
+        return f"({1000 * v[i]:.0f}, {1000 * v[i + 1]:.0f}, {1000 * v[i + 2]:.0f})"
+
+    return f"hand {mm(POS_SLICES['hand'])} open {100 * v[OPENING]:.0f}% obj1 {mm(POS_SLICES['obj1'])} obj2 {mm(POS_SLICES['obj2'])} goal {mm(POS_SLICES['goal'])}"

@@ -46,7 +46,9 @@ class Controller:
         self.effort = -1.0
 
     def action(self, calls: Iterable[PrimitiveCall], hand: Sequence[float]) -> np.ndarray:
-        delta = np.zeros(3)
+        # plain floats (the same IEEE doubles NumPy would compute, clipped the same way):
+        # NumPy on 3-vectors costs more than the arithmetic
+        delta = (0.0, 0.0, 0.0)
         for call in calls:
             arity = PRIMITIVES.get(call.name)
             if arity is None:
@@ -55,14 +57,20 @@ class Controller:
                 raise DomainError(f"primitive {call.name} takes {arity} integer argument(s), got {call.render()}")
             if call.name == "move_to":
                 x, y, z, gain = call.args
-                target = np.array([x, y, z], dtype=float) / 1000.0
-                delta = np.clip(gain * (target - np.asarray(hand, dtype=float)), -1.0, 1.0)
+                hx, hy, hz = hand.tolist() if isinstance(hand, np.ndarray) else (float(h) for h in hand)
+                delta = (_clip(gain * (x / 1000.0 - hx)), _clip(gain * (y / 1000.0 - hy)), _clip(gain * (z / 1000.0 - hz)))
             elif call.name == "push_along":
                 dx, dy, dz, speed = call.args
                 norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-                delta = np.zeros(3) if norm == 0 else np.clip(np.array([dx, dy, dz], dtype=float) / norm * (speed / 100.0), -1.0, 1.0)
+                s = speed / 100.0
+                delta = (0.0, 0.0, 0.0) if norm == 0 else (_clip(dx / norm * s), _clip(dy / norm * s), _clip(dz / norm * s))
             elif call.name == "hold":
-                delta = np.zeros(3)
+                delta = (0.0, 0.0, 0.0)
             elif call.name == "grip":
-                self.effort = float(np.clip(call.args[0] / 100.0, -1.0, 1.0))
+                self.effort = _clip(call.args[0] / 100.0)
         return np.array([delta[0], delta[1], delta[2], self.effort], dtype=np.float32)
+
+
+def _clip(v: float) -> float:
+    """``np.clip(v, -1.0, 1.0)`` on one float."""
+    return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
