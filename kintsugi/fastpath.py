@@ -51,6 +51,10 @@ SPECIAL = ("k_best", "k_win")
 COMPILE = True  # clause bodies as generated Python functions (kintsugi.fastcode)
 MEMO_SIZE = 20_000  # memoised components (all cleared when full: bounded memory)
 MEMO_INPUTS = 256  # a component is memoised only when its input relations hold at most this many tuples
+#: a component whose memo hits fewer than 1 in MEMO_RATE of MEMO_PROBE lookups is not memoised
+#: for the next MEMO_PAUSE evaluations (its inputs change nearly every step: the key and the
+#: stored entry cost more than they save), then probed again; the atoms are the same either way
+MEMO_PROBE, MEMO_RATE, MEMO_PAUSE = 128, 16, 4096
 
 
 def _func(t: tuple) -> tuple | None:
@@ -131,6 +135,8 @@ class FastPath:
         #: decide on change: a dynamic component's atoms, keyed by the input relations it reads
         self.memo: dict[tuple, Any] = {}
         self.memo_size = MEMO_SIZE
+        #: per memoised node: [lookups, hits, evaluations left without memo]
+        self.memo_stats: dict[tuple, list] = {}
 
     # dependency graph: a node is a predicate key or (CAND, i), candidate i's k_fires atoms
     def _reads(self, node: tuple) -> set[tuple]:
@@ -281,6 +287,8 @@ class Evaluation:
             prev_all.add(got[2])
         self.rels[("prev", 1)] = Rel(prev_all)
         self._fs: dict[tuple, frozenset] = {}
+        #: input keys -> their contents as frozensets (False: too large to memoise)
+        self._parts: dict[tuple, Any] = {}
 
     def rel(self, key: tuple) -> Rel:
         r = self.rels.get(key)
@@ -292,6 +300,7 @@ class Evaluation:
             if r is None:
                 self._compute(key, fp.static)
                 r = fp.static[key]
+            self.rels[key] = r  # shared, never written: later reads in this decision skip the lookup
             return r
         if key[0] in SPECIAL:
             self._select()
@@ -304,8 +313,7 @@ class Evaluation:
             return r
         if key not in fp.clauses:
             return EMPTY
-        mkey = self._memo_key(key)
-        hit = fp.memo.get(mkey) if mkey is not None else None
+        mkey, hit = self._memo_get(key)
         if hit is not None:
             self.rels.update(hit)
             return self.rels[key]
@@ -315,22 +323,48 @@ class Evaluation:
             self._remember(mkey, {m: self.rels[m] for m in members})
         return self.rels[key]
 
+    def _memo_get(self, node: tuple) -> tuple:
+        """(memo key, memoised value or None); the key is None when ``node`` is not memoised now."""
+        stats = self.fp.memo_stats
+        st = stats.get(node)
+        if st is None:
+            st = stats[node] = [0, 0, 0]
+        elif st[2]:
+            st[2] -= 1
+            return None, None
+        mkey = self._memo_key(node)
+        if mkey is None:
+            return None, None
+        got = self.fp.memo.get(mkey)
+        st[0] += 1
+        if got is not None:
+            st[1] += 1
+        if st[0] >= MEMO_PROBE:
+            if st[1] * MEMO_RATE < st[0]:
+                st[2] = MEMO_PAUSE
+            st[0] = st[1] = 0
+        return mkey, got
+
     def _memo_key(self, node: tuple) -> tuple | None:
         """The node and the contents of the input relations it reads, or None when they
         hold more than ``MEMO_INPUTS`` tuples (large states rarely repeat; not memoised)."""
         keys = self.fp.inputs_of.get(node, ())
-        rels = self.rels
-        if sum(len(rels[k].tuples) for k in keys if k in rels) > MEMO_INPUTS:
-            return None
-        fs = self._fs
-        parts = []
-        for k in keys:
-            f = fs.get(k)
-            if f is None:
-                r = rels.get(k)
-                f = fs[k] = frozenset(r.tuples) if r is not None else frozenset()
-            parts.append(f)
-        return (node, *parts)
+        parts = self._parts.get(keys)
+        if parts is None:
+            rels = self.rels
+            if sum(len(rels[k].tuples) for k in keys if k in rels) > MEMO_INPUTS:
+                parts = self._parts[keys] = False
+            else:
+                fs = self._fs
+                out = []
+                for k in keys:
+                    f = fs.get(k)
+                    if f is None:
+                        r = rels.get(k)
+                        f = fs[k] = frozenset(r.tuples) if r is not None else frozenset()
+                    out.append(f)
+                parts = self._parts[keys] = tuple(out)
+        return (node, parts) if parts is not False else None
 
     def _remember(self, mkey: tuple | None, value) -> None:
         if mkey is None:
@@ -365,8 +399,7 @@ class Evaluation:
     def fires(self, index: int) -> set:
         got = self.cands.get(index)
         if got is None:
-            mkey = self._memo_key((CAND, index))
-            got = self.fp.memo.get(mkey) if mkey is not None else None
+            mkey, got = self._memo_get((CAND, index))
             if got is None:
                 got = set()
                 for c in self.fp.cand_clauses.get(index, []):
