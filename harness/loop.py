@@ -22,7 +22,7 @@ from kintsugi.syntax import format_kb
 from kintsugi.domain import BankOptions
 from kintsugi.verifier import Bank, Verifier, guard_heldout, measure
 
-from .editors import Editor, EditorError, Round
+from .editor_base import Editor, EditorError, Round
 from .evidence import FILE_NAME as POINTS_FILE, failure_points, write_points
 from .export import export_markdown
 from .sandbox import Sandbox

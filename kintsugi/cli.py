@@ -9,6 +9,7 @@ import sys
 from . import commands, commands_edit, commands_kb, commands_report, commands_trace, errors
 from .engine import ENGINE_CHOICES, ENGINE_ENV
 from .errors import KintsugiError
+from .harness import commands as harness_commands
 
 EPILOG = "exit codes:\n" + "\n".join(f"  {code:>3}  {text}" for code, text in errors.EXIT_CODES.items())
 
@@ -23,11 +24,14 @@ class _Parser(argparse.ArgumentParser):
 
 #: Every subcommand group, in help order. Each module exposes ``register(add)`` where
 #: ``add(name, help, func)`` returns the subcommand's parser. Command modules never
-#: import this module, so there is no cli/commands cycle.
+#: import this module, so there is no cli/commands cycle. The command line is the one
+#: place that composes the core with the harness (the editing loop's commands).
 COMMAND_GROUPS = (
     commands_kb.register,  # check, fmt, compile, solve
-    commands.register,  # run, ablate, domains
-    commands_edit.register,  # apply, verify, gate, evolve, export, diff-schema, ledger
+    commands.register,  # run, ablate, domains, episodes
+    commands_edit.register,  # apply, verify, gate
+    harness_commands.register,  # evolve, repair, export
+    commands_edit.register_audit,  # diff-schema, ledger
     commands_trace.register,  # trace
     commands_report.register,  # report
 )

@@ -1,4 +1,8 @@
-"""Subcommands for edits: apply, verify, gate, evolve, repair, export, diff-schema, ledger."""
+"""Subcommands for edits: apply, verify, gate, diff-schema, ledger.
+
+The commands that run the editing loop (evolve, repair) and export live in the harness
+(:mod:`kintsugi.harness.commands`); the command line composes both.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,9 @@ import sys
 import time
 from pathlib import Path
 
+from .backends import BackendConfig, add_backend_args
 from .errors import DiffError, KintsugiError
+from .runner import default_workers
 
 
 def _read_diff(path: str):
@@ -50,13 +56,12 @@ def _verifier(args):
     opts = _bank_options(args)
     return Verifier(
         args.domain, Bank(args.domain, args.focus, args.limit, opts), Bank(args.domain, args.protect, args.limit, opts),
-        health=args.health, smoke=args.smoke, workers=args.workers, allow_heldout=args.allow_heldout, backend=_backend(args),
+        health=args.health, smoke=args.smoke, workers=args.workers, allow_heldout=args.allow_heldout, backend=backend_config(args),
     )
 
 
-def _backend(args):
-    from .backends import BackendConfig
-
+def backend_config(args):
+    """The backend and budgets the command's options name (:meth:`BackendConfig.from_args`)."""
     return BackendConfig.from_args(args)
 
 
@@ -137,115 +142,46 @@ def cmd_ledger(args) -> int:
     return 0
 
 
-def cmd_evolve(args) -> int:
-    from .harness.editors import make_editor
-    from .harness.loop import evolve
-
-    run_dir = args.run_dir or Path("runs") / f"evolve-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
-    result = evolve(
-        args.domain, args.kb, make_editor(args.editor, api_base=args.api_base, timeout=args.llm_timeout, max_turns=args.max_turns), focus=args.focus, protect=args.protect, run_dir=run_dir,
-        rounds=args.rounds, health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit,
-        split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=_backend(args),
-    )
-    print(json.dumps({"run_dir": str(result.run_dir), "final_focus": list(result.final_focus), "budget": result.budget}, indent=2))
-    return 0
-
-
-def cmd_repair(args) -> int:
-    """The search editor in the evolve loop: repair a KB from its failures, without an LLM."""
-    from .edits import write_kb_atomic
-    from .gate import load_kb
-    from .harness.loop import evolve
-    from .harness.search import SearchEditor
-
-    if args.budget_episodes is not None and args.budget_episodes < 1:
-        raise KintsugiError("--budget-episodes must be positive")
-    run_dir = args.run_dir or Path("runs") / f"repair-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
-    editor = SearchEditor(args.seed)
-    result = evolve(
-        args.domain, args.kb, editor, focus=args.focus, protect=args.protect, run_dir=run_dir, rounds=args.rounds,
-        health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit, budget_episodes=args.budget_episodes,
-        split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=_backend(args),
-    )
-    repaired = Path(result.run_dir) / "kb" / "active.kb"
-    if args.output:
-        write_kb_atomic(args.output, load_kb(repaired))
-    solved, total = result.final_focus
-    start = round(result.curve[0][1] * total) if result.curve else 0
-    print(json.dumps({
-        "run_dir": str(result.run_dir), "kb": str(args.output or repaired), "focus_before": [start, total], "final_focus": [solved, total],
-        "budget": result.budget, "screened": sum(r["screened"] for r in editor.stats), "skipped_no_change": sum(r["no_change"] for r in editor.stats),
-    }, indent=2))
-    return 0 if solved > start or solved == total else 1
-
-
-def cmd_export(args) -> int:
-    from .gate import load_kb
-    from .harness.export import export_markdown
-
-    sys.stdout.write(export_markdown(load_kb(args.kb)))
-    return 0
+def add_verifier_args(sp) -> None:
+    """The options of every command that runs the verifier gate: the banks, the backend, the budgets."""
+    add_backend_args(sp)
+    sp.add_argument("--domain", required=True)
+    sp.add_argument("--focus", required=True, help="bank the candidate must improve")
+    sp.add_argument("--protect", required=True, help="bank that must not regress")
+    sp.add_argument("--health", help="declared tie-break metric: steps, solved_steps, invalid_actions, recovery_firings")
+    sp.add_argument("--smoke", type=int, default=3, help="episodes of the execution smoke gate (default 3)")
+    sp.add_argument("--limit", type=int, help="use only the first N episodes of each bank")
+    sp.add_argument("--workers", type=int, default=default_workers())
+    sp.add_argument("--split", help="seed split of both banks for domains that have one (e.g. train); see `kintsugi domains`")
+    sp.add_argument("--episodes", type=int, help="episodes per task (or per seed) of both banks, for domains that have tasks")
+    sp.add_argument("--s0", help="S0 contract of both banks for domains that have several (alfworld: text|text+admissible)")
+    sp.add_argument("--allow-heldout", action="store_true", help="allow a held-out split as focus or protect bank (tuning on test data: a deliberate act)")
 
 
 def register(add) -> None:
+    """apply, verify, gate; :func:`register_audit` adds diff-schema and ledger (the command line puts the
+    harness commands, :func:`kintsugi.harness.commands.register`, between the two)."""
     sp = add("apply", "apply one KBDiff (JSON) to a KB; print the new canonical KB or write it atomically", cmd_apply)
     sp.add_argument("kb")
     sp.add_argument("diff", help="diff JSON file, or - for stdin")
     sp.add_argument("-o", "--output", help="write the new KB here (atomically) instead of stdout")
 
-    def verifier_args(sp):
-        from .backends import add_backend_args
-        from .runner import default_workers
-
-        add_backend_args(sp)
-        sp.add_argument("--domain", required=True)
-        sp.add_argument("--focus", required=True, help="bank the candidate must improve")
-        sp.add_argument("--protect", required=True, help="bank that must not regress")
-        sp.add_argument("--health", help="declared tie-break metric: steps, solved_steps, invalid_actions, recovery_firings")
-        sp.add_argument("--smoke", type=int, default=3, help="episodes of the execution smoke gate (default 3)")
-        sp.add_argument("--limit", type=int, help="use only the first N episodes of each bank")
-        sp.add_argument("--workers", type=int, default=default_workers())
-        sp.add_argument("--split", help="seed split of both banks for domains that have one (e.g. train); see `kintsugi domains`")
-        sp.add_argument("--episodes", type=int, help="episodes per task (or per seed) of both banks, for domains that have tasks")
-        sp.add_argument("--s0", help="S0 contract of both banks for domains that have several (alfworld: text|text+admissible)")
-        sp.add_argument("--allow-heldout", action="store_true", help="allow a held-out split as focus or protect bank (tuning on test data: a deliberate act)")
-
     sp = add("verify", "run the verifier gate on a candidate KB against the current one", cmd_verify)
     sp.add_argument("--kb", required=True, help="the deployed KB")
     sp.add_argument("--candidate", required=True, help="the candidate KB")
     sp.add_argument("--format", choices=("text", "json"), default="text")
-    verifier_args(sp)
+    add_verifier_args(sp)
 
     sp = add("gate", "apply + verify + record one diff; deploy the KB file only if accepted", cmd_gate)
     sp.add_argument("--kb", required=True)
     sp.add_argument("--diff", required=True)
     sp.add_argument("--ledger", required=True, help="SQLite ledger file")
     sp.add_argument("--name", help="KB name in the ledger (default: file stem)")
-    verifier_args(sp)
+    add_verifier_args(sp)
 
-    sp = add("evolve", "the editing loop: verify, summarize, propose one KBDiff, gate it; repeat", cmd_evolve)
-    sp.add_argument("--kb", required=True, help="starting KB (e.g. kb/<domain>/scaffold.kb)")
-    sp.add_argument("--editor", required=True, help="litellm:<model> | replay:<proposals.jsonl> | mock:<responses.jsonl> | search[:seed=N]")
-    sp.add_argument("--rounds", type=int, default=20)
-    sp.add_argument("--run-dir", help="sandbox run directory (default runs/evolve-...)")
-    sp.add_argument("--api-base", help="litellm editor: an OpenAI-compatible server to send the requests to, e.g. http://127.0.0.1:8765/v1 "
-                    "with --editor litellm:openai/<alias> (no provider key needed or sent; default $KINTSUGI_LITELLM_API_BASE)")
-    sp.add_argument("--llm-timeout", type=float, help="litellm editor: seconds per model request (default 120); a request that times out is retried, then the run stops (exit 1)")
-    sp.add_argument("--max-turns", type=int, help="litellm editor: model turns per round before the round counts as no diff (default 12)")
-    verifier_args(sp)
 
-    sp = add("repair", "repair a KB from its failure traces with the search editor (no LLM); every candidate goes through the gate", cmd_repair)
-    sp.add_argument("kb", help="the KB to repair (left unchanged unless -o names it)")
-    sp.add_argument("--budget-episodes", type=int, help="stop proposing once the gate has spent this many evaluation episodes")
-    sp.add_argument("--rounds", type=int, default=30, help="at most this many proposals (default 30)")
-    sp.add_argument("--seed", type=int, default=0, help="search editor seed (permutes candidates of equal rank)")
-    sp.add_argument("--run-dir", help="run directory (default runs/repair-...)")
-    sp.add_argument("-o", "--output", help="write the repaired KB here (atomically)")
-    verifier_args(sp)
-
-    sp = add("export", "print a paper-readable Markdown export of a KB grouped by layer", cmd_export)
-    sp.add_argument("kb")
-
+def register_audit(add) -> None:
+    """diff-schema, ledger."""
     add("diff-schema", "print the JSON Schema of a KBDiff (with the operation vocabulary)", cmd_schema)
 
     sp = add("ledger", "inspect the audit ledger: list, show ID, diff ID, blame KEY, budget, rollback SHA --kb PATH", cmd_ledger)

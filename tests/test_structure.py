@@ -104,15 +104,8 @@ def test_the_walker_finds_a_cycle_when_there_is_one():
     assert cycles({"a": {"b"}, "b": set()}) == []
 
 
-#: cycles that remain (function-level imports); this list may only shrink: a new cycle fails,
-#: and a cycle that is gone must be removed from here
-KNOWN_CYCLES = [
-    ["kintsugi.harness.editors", "kintsugi.harness.search", "kintsugi.harness.search.editor"],
-]
-
-
-def test_no_import_cycles_beyond_the_known_ones():
-    assert sorted(cycles(import_graph())) == KNOWN_CYCLES
+def test_no_import_cycles():
+    assert cycles(import_graph()) == []
 
 
 CORE = [m for m in MODULES if m.startswith("kintsugi.") and not m.startswith(("kintsugi.domains", "kintsugi.harness", "kintsugi.grammar"))]
@@ -120,18 +113,15 @@ CORE = [m for m in MODULES if m.startswith("kintsugi.") and not m.startswith(("k
 APP = {"kintsugi.cli"}
 
 
-#: the edit commands still reach the harness (evolve, repair, export); may only shrink
-KNOWN_CORE_TO_HARNESS = sorted({"kintsugi.commands_edit"})
-
-
 def test_the_core_imports_no_domain():
     graph = import_graph()
     assert sorted(f"{m} -> {d}" for m in CORE if m not in APP for d in graph[m] if d.startswith("kintsugi.domains")) == []
 
 
-def test_only_the_known_core_modules_import_the_harness():
+def test_the_core_imports_the_harness_only_from_the_command_line():
     graph = import_graph()
-    assert sorted({m for m in CORE if m not in APP for d in graph[m] if d.startswith("kintsugi.harness")}) == KNOWN_CORE_TO_HARNESS
+    assert sorted(f"{m} -> {d}" for m in CORE if m not in APP for d in graph[m] if d.startswith("kintsugi.harness")) == []
+    assert any(d.startswith("kintsugi.harness") for d in graph["kintsugi.cli"])  # the test would pass vacuously if the walker missed it
 
 
 def test_the_reference_oracle_is_not_in_the_runtime_package():

@@ -30,7 +30,7 @@ from kintsugi.engine import Engine, State
 from kintsugi.errors import KintsugiError
 from kintsugi.syntax import kb_from_text
 
-from ..editors import Editor, EditorError, Round
+from ..editor_base import Editor, EditorError, Round
 from ..evidence import FILE_NAME, FailurePoint, read_points
 from .candidates import Candidate, Site, generate
 
