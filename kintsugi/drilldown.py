@@ -18,7 +18,8 @@ import clingo
 from . import ir
 from .engine import Decision, Engine, State, fact_to_asp
 from .errors import StateError
-from .proof import Model, ProofNode, Prover, unify
+from .matching import Model, evaluate, unify
+from .proof import ProofNode, Prover
 from .whynot import Part, parts_of, walk
 
 MAX_MATCHES = 5
@@ -149,8 +150,6 @@ class Drill:
         head = ir.substitute_atom(cl.head, thr)
         for t, p in zip(head.args, pattern.args):
             if ir.is_ground(p) and not ir.has_anonymous(p):
-                from .proof import evaluate
-
                 sym = evaluate(p, {})
                 if sym is None:
                     continue

@@ -36,7 +36,8 @@ from .domain import PrimitiveCall
 from .errors import EngineError, StateError
 from .facts import IDENT_RE, State, fact_to_asp, fact_to_symbol, symbol_to_fact, symbol_to_value, value_to_asp, value_to_symbol
 from .fastpath import FastPath, Unsupported
-from .proof import Model, ProofNode, Prover, WhyNot, evaluate, index_clauses, name_anonymous, partial_text
+from .matching import Model, evaluate
+from .proof import ProofNode, Prover, WhyNot, index_clauses, name_anonymous, partial_text
 from .states import load_state, parse_asp_state
 from .syntax import kb_from_modules, load_modules
 from .whynot import render_decision, why_not

@@ -23,7 +23,8 @@ import clingo
 from . import ir
 from .checker import Checked
 from .compiler import Candidate, Program
-from .proof import Failure, Model, Prover, WhyNot, _aggregate, _filter, _vars, evaluate, ground_atom, unify_args
+from .matching import Model, aggregate, evaluate, filter_literal, ground_atom, literal_vars, unify_args
+from .proof import Failure, Prover, WhyNot
 
 
 class Compiled(Protocol):
@@ -81,7 +82,7 @@ def term_with_values(t: ir.Term, sub: Sub, thresholds: dict[str, int], top: bool
     if isinstance(t, (ir.Const, ir.Int, ir.Str)):
         return t.dsl()
     if isinstance(t, ir.Aggregate):
-        v = _aggregate(_thr_term(t, thresholds), model, sub) if model is not None else None  # type: ignore[arg-type]
+        v = aggregate(_thr_term(t, thresholds), model, sub) if model is not None else None  # type: ignore[arg-type]
         return f"{t.dsl()} (= {value_text(v)})"
     if isinstance(t, ir.Func):
         return f"{t.name}({', '.join(term_with_values(a, sub, thresholds, False) for a in t.args)})"
@@ -153,22 +154,22 @@ def walk(parts: list[Part], model: Model, thresholds: dict[str, int], seed: Sub 
                 for a, b in ((l.left, l.right), (l.right, l.left)):
                     if isinstance(a, ir.Var) and not a.anonymous and _side_vars(b) <= bound:
                         return True
-        return _vars(l) <= bound
+        return literal_vars(l) <= bound
 
     def apply(p: Part) -> None:
         nonlocal frontier
         l = p.run
-        if _vars(l) & lost:
+        if literal_vars(l) & lost:
             return  # depends on a binding that already failed: nothing to check
         if _positive(l):
             nxt = _extend(l, model, frontier)
         else:
             nxt = []
             for b in frontier:
-                nxt.extend(Binding(tuple(sorted(s.items())), b.seen) for s in _filter(l, model, b.as_dict()))
+                nxt.extend(Binding(tuple(sorted(s.items())), b.seen) for s in filter_literal(l, model, b.as_dict()))
         if nxt:
             frontier = nxt[:FRONTIER_LIMIT]
-            bound.update(_vars(l))
+            bound.update(literal_vars(l))
             return
         f = _failure(p, frontier, model, thresholds)
         if (p.run, f.text) not in reported:  # the same literal failing again adds nothing
@@ -177,7 +178,7 @@ def walk(parts: list[Part], model: Model, thresholds: dict[str, int], seed: Sub 
             if at_failure is not None:
                 at_failure.append((p, frontier[:SHOW]))
         if _positive(l) or (isinstance(l, ir.Cmp) and l.op == "="):
-            lost.update(_vars(l) - bound)
+            lost.update(literal_vars(l) - bound)
 
     def flush() -> None:
         progress = True
@@ -218,7 +219,7 @@ def _side_vars(t: ir.Term) -> set[str]:
 def _extend(l: ir.AtomLit, model: Model, frontier: list[Binding]) -> list[Binding]:
     out: list[Binding] = []
     cands = model.lookup(l.atom.pred, l.atom.arity, l.prev)
-    new = frozenset(_vars(l))
+    new = frozenset(literal_vars(l))
     for b in frontier:
         sub = b.as_dict()
         g = ground_atom(l.atom, sub) if not any(ir.has_anonymous(a) for a in l.atom.args) else None
@@ -241,7 +242,7 @@ def _prefix(l: ir.AtomLit) -> str:
 
 def _failure(p: Part, frontier: list[Binding], model: Model, thresholds: dict[str, int]) -> Failure:
     l = p.lit
-    lv = _vars(p.run)
+    lv = literal_vars(p.run)
     rows: list[tuple[list[str], str]] = []
     for b in frontier:
         sub = b.as_dict()
@@ -302,7 +303,7 @@ class Explainer:
         if op is None or not op.pre:
             return []
         sub: dict = {p.var: a for p, a in zip(op.params, action.args)}
-        local = {v for lit in op.pre for v in _vars(lit)} - set(sub)
+        local = {v for lit in op.pre for v in literal_vars(lit)} - set(sub)
         for v in sorted(local):
             if v in taken:  # rename apart only where the names collide
                 k = 2
@@ -320,7 +321,7 @@ class Explainer:
             if cand.kind == "recovery":
                 out += self.monitor(entry.monitor)  # type: ignore[union-attr]
             guard = self.parts("guard", entry.guard, entry.key)
-            taken = {v for p in guard for v in _vars(p.lit)}
+            taken = {v for p in guard for v in literal_vars(p.lit)}
             fails, frontier = walk(guard + self.pre_parts(entry.action, taken), self.model, self.thr)
             out += fails
             if cand.kind == "rule" and c.gated.get(cand.name):
@@ -329,7 +330,7 @@ class Explainer:
             m = c.monitors[cand.name]
             trig = self.parts("trigger", m.trigger, m.key)
             if m.recover_action is not None:
-                taken = {v for p in trig for v in _vars(p.lit)}
+                taken = {v for p in trig for v in literal_vars(p.lit)}
                 fails, _ = walk(trig + self.pre_parts(m.recover_action, taken), self.model, self.thr)
                 out += fails
             else:
