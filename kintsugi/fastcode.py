@@ -21,6 +21,10 @@ class NoCode(Exception):
     pass
 
 
+#: first element of the key of a relation's delta (the tuples new in the last fixpoint round)
+DELTA = "\u0394"
+
+
 def _var(name: str) -> str:
     return "v_" + name
 
@@ -103,18 +107,24 @@ class _Writer:
         raise NoCode("a pattern solved through arithmetic")
 
 
-def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[str, Any]):
+def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[str, Any], delta_at: int | None = None):
     """A function ``fn(ev) -> list of head tuples`` for a clause whose body is already in
-    evaluation order (:class:`kintsugi.fastpath.Plan`'s order)."""
+    evaluation order (:class:`kintsugi.fastpath.Plan`'s order). With ``delta_at`` the
+    positive atom at that position reads ``ev.rel((DELTA, pred, arity))`` instead, the
+    tuples new in the last round of a semi-naive fixpoint (:mod:`kintsugi.fastrec`)."""
     w = _Writer(helpers)
     bound: set[str] = set()
     w.emit("for _once in ONCE:")
     w.depth += 1
-    for l in body_order:
+    for pos, l in enumerate(body_order):
         if isinstance(l, ir.TrueLit):
             continue
         if isinstance(l, ir.AtomLit):
             key = ("prev:" + l.atom.pred if l.prev else l.atom.pred, l.atom.arity)
+            if pos == delta_at:
+                if l.negated or l.prev:
+                    raise NoCode("a delta on a negated or previous-step atom")
+                key = (DELTA, *key)
             args = l.atom.args
             if l.negated:
                 if any(ir.has_anonymous(a) or not {v.name for v in ir.term_vars(a)} <= bound for a in args):

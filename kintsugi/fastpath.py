@@ -42,6 +42,7 @@ import clingo
 from . import ir
 from .compiler import CClause
 from .fastcode import NoCode, compile_clause
+from .fastrec import delta_variants, fixpoint
 from .fastplan import CAND, EMPTY, INF, SUP, Env, Plan, Rel, Text, Unsupported, _arith, _cmp, _const, _int, _less, _lvars, from_symbol, order_key, state_value, term_fn, to_symbol
 from .proof import Model
 
@@ -49,6 +50,7 @@ __all__ = ["FastPath", "FastModel", "Evaluation", "Unsupported", "Text", "SUP", 
 
 SPECIAL = ("k_best", "k_win")
 COMPILE = True  # clause bodies as generated Python functions (kintsugi.fastcode)
+SEMI_NAIVE = True  # recursive components by delta rounds (kintsugi.fastrec), else naive iteration
 MEMO_SIZE = 20_000  # memoised components (all cleared when full: bounded memory)
 MEMO_INPUTS = 256  # a component is memoised only when its input relations hold at most this many tuples
 #: a component whose memo hits fewer than 1 in MEMO_RATE of MEMO_PROBE lookups is not memoised
@@ -71,7 +73,7 @@ HELPERS = {"_arith": _arith, "_cmp": _cmp, "_const": _const, "_func": _func, "_n
 
 
 class _Clause:
-    __slots__ = ("head", "plan", "key", "fn", "_atom")
+    __slots__ = ("head", "plan", "key", "fn", "_atom", "variants")
 
     def __init__(self, c: CClause) -> None:
         self.key = (c.head.pred, c.head.arity)
@@ -79,6 +81,8 @@ class _Clause:
         self.head = tuple(term_fn(a) for a in c.head.args)
         self._atom = c.head
         self.fn: Any = _LATER if COMPILE else None  # written on first use (engine start stays cheap)
+        #: in a recursive component: its semi-naive delta variants (kintsugi.fastrec), once written
+        self.variants: Any = _LATER
 
     def heads(self, ev: "Evaluation") -> list[tuple]:
         """The clause's head tuples in this evaluation (undefined instances dropped)."""
@@ -378,6 +382,20 @@ class Evaluation:
         members, clauses, recursive = self.fp.plan_of(key)
         for m in members:
             store[m] = Rel()
+        if recursive and SEMI_NAIVE and COMPILE:
+            comp = self.fp.scc.get(key, frozenset([key]))
+            variants = []
+            for c in clauses:
+                if c.variants is _LATER:
+                    c.variants = delta_variants(c, comp, HELPERS)
+                variants.append(c.variants)
+            try:
+                fixpoint(self, members, clauses, store, variants)
+            except BaseException:
+                for m in members:
+                    store.pop(m, None)
+                raise
+            return
         try:
             while True:
                 grew = False

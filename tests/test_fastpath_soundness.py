@@ -95,3 +95,30 @@ rule R priority 1 when big(N), M = N * 4 do go(M).
     d = eng.decide(s, trace=False)  # clingo decides it (and wraps the integer)
     assert eng.stats["fast"] == 0 and eng.stats["solves"] == 1
     assert d == Engine(checked, cache_size=0, fast=False).decide(s, trace=False)
+
+
+@pytest.mark.parametrize("domain", ["textcraft", "metaworld"])
+def test_fast_path_modes_decide_alike(domain, monkeypatch):
+    """Semi-naive rounds vs naive iteration of recursive components, and the memo paused
+    (and resumed) vs always on, give the same decisions on the recorded states."""
+    import kintsugi.fastpath as fp
+
+    kb, states = recorded(domain)
+
+    def run() -> tuple[list, Engine]:
+        eng = Engine.from_file(kb, cache_size=0)
+        return [(d.to_dict(), d.fields) for d in (eng.decide(s, trace=False) for s in states)], eng
+
+    base, eng = run()
+    assert eng.stats["fast"] == len(states)
+    if domain == "textcraft":  # its demand closure is recursive: the delta rounds really ran
+        assert any(c.variants for cls in eng.fast.clauses.values() for c in cls if c.variants is not fp._LATER)
+    monkeypatch.setattr(fp, "SEMI_NAIVE", False)
+    assert run()[0] == base
+    monkeypatch.setattr(fp, "SEMI_NAIVE", True)
+    monkeypatch.setattr(fp, "MEMO_PROBE", 1)
+    monkeypatch.setattr(fp, "MEMO_RATE", 10**9)
+    monkeypatch.setattr(fp, "MEMO_PAUSE", 3)  # every node: one memo lookup, then three without
+    paused, eng = run()
+    assert paused == base
+    assert any(st[2] for st in eng.fast.memo_stats.values())
