@@ -57,6 +57,7 @@ MEMO_INPUTS = 256  # a component is memoised only when its input relations hold 
 #: for the next MEMO_PAUSE evaluations (its inputs change nearly every step: the key and the
 #: stored entry cost more than they save), then probed again; the atoms are the same either way
 MEMO_PROBE, MEMO_RATE, MEMO_PAUSE = 128, 16, 4096
+SYMBOLS_SIZE = 100_000  # atoms whose clingo symbols are kept (all cleared when full)
 
 
 def _func(t: tuple) -> tuple | None:
@@ -141,6 +142,8 @@ class FastPath:
         self.memo_size = MEMO_SIZE
         #: per memoised node: [lookups, hits, evaluations left without memo]
         self.memo_stats: dict[tuple, list] = {}
+        #: (pred, tuple) -> (clingo order key, clingo symbol) of atoms a model was asked for
+        self.symbols: dict[tuple, tuple] = {}
 
     # dependency graph: a node is a predicate key or (CAND, i), candidate i's k_fires atoms
     def _reads(self, node: tuple) -> set[tuple]:
@@ -492,6 +495,10 @@ class _Ctl:
         self.symbolic_atoms = _SymbolicAtoms(model)
 
 
+def _first(pair: tuple) -> Any:
+    return pair[0]
+
+
 class FastModel(Model):
     """:class:`kintsugi.proof.Model` over a fast-path evaluation (atoms computed on demand)."""
 
@@ -509,8 +516,19 @@ class FastModel(Model):
                 if arity == 0:
                     out = [clingo.Function(pred)] if rel.tuples else []
                 else:
-                    rows = sorted(rel.tuples, key=lambda t: tuple([order_key(v) for v in t]))
-                    out = [clingo.Function(pred, [to_symbol(v) for v in t]) for t in rows]
+                    # (clingo order key, symbol) per atom, kept by the engine: atoms repeat
+                    # from step to step and building a symbol goes through clingo's C API
+                    known = self.ev.fp.symbols
+                    if len(known) > SYMBOLS_SIZE:
+                        known.clear()
+                    rows = []
+                    for t in rel.tuples:
+                        got = known.get((pred, t))
+                        if got is None:
+                            got = known[(pred, t)] = (tuple([order_key(v) for v in t]), clingo.Function(pred, [to_symbol(v) for v in t]))
+                        rows.append(got)
+                    rows.sort(key=_first)
+                    out = [r[1] for r in rows]
                 if rel is not EMPTY:
                     rel.syms = out
             self._sig[key] = out
