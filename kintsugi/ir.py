@@ -6,298 +6,36 @@ structural invariants (identifier syntax, arities of tuples, known kinds); the
 checker (:mod:`kintsugi.checker`) does everything that needs the whole KB.
 
 Each node renders itself as DSL text (``dsl()``); the formatter assembles those.
+
+This module holds the KB's entries (one class per kind, with its layer), modules and
+the KB; their terms, literals and clause bodies are :mod:`kintsugi.terms`, re-exported
+here so that ``ir.Var`` and ``ir.Rule`` are read from one namespace.
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
-from typing import Iterator, Union
+from typing import Union
 
 from .errors import Span
-
-LNAME_RE = re.compile(r"[a-z][A-Za-z0-9_]*\Z")
-VAR_RE = re.compile(r"[A-Z_][A-Za-z0-9_]*\Z")
-NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-KEYWORDS = frozenset(
-    "kb include source raw primitive field ground target pred relation affordance threshold "
-    "type object skill operator pre eff rule priority when do monitor recover protect recovery "
-    "for task step until done not prev true in".split()
+from .terms import (  # noqa: F401 - the expression language, read as ir.<name>
+    AGGREGATES, ARITH_OPS, Action, Aggregate, Atom, AtomLit, BUILTIN_TYPES, BinOp, CMP_OPS, Clause, Cmp, Const, Func,
+    Int, KEYWORDS, LNAME_RE, Literal, NAME_RE, Neg, Str, Term, TrueLit, VAR_RE, Var, body_dsl, check_name,
+    has_anonymous, is_ground, nospan, quote, substitute, substitute_atom, substitute_body, substitute_lit, term_vars,
+    term_vars_many,
 )
-BUILTIN_TYPES = ("int", "str", "any")
-AGGREGATES = ("count", "sum", "min", "max")
-CMP_OPS = ("<", "<=", ">", ">=", "=", "!=")
-ARITH_OPS = ("+", "-", "*", "/", "\\")
-
-
-def _nospan() -> Span:
-    return Span()
-
-
-def _check_name(kind: str, name: str, pattern: re.Pattern = LNAME_RE) -> None:
-    if not isinstance(name, str) or not pattern.match(name):
-        raise ValueError(f"invalid {kind} name {name!r}")
-    if name in KEYWORDS:
-        raise ValueError(f"{kind} name {name!r} is a reserved word")
-
-
-# ---------------------------------------------------------------- terms
-
-
-@dataclass(frozen=True)
-class Var:
-    name: str
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if not VAR_RE.match(self.name):
-            raise ValueError(f"invalid variable name {self.name!r}")
-
-    def dsl(self) -> str:
-        return self.name
-
-    @property
-    def anonymous(self) -> bool:
-        return self.name == "_"
-
-
-@dataclass(frozen=True)
-class Const:
-    name: str
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        _check_name("constant", self.name)
-
-    def dsl(self) -> str:
-        return self.name
-
-
-@dataclass(frozen=True)
-class Int:
-    value: int
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.value, int) or isinstance(self.value, bool):
-            raise ValueError(f"invalid integer {self.value!r}")
-
-    def dsl(self) -> str:
-        return str(self.value)
-
-
-@dataclass(frozen=True)
-class Str:
-    value: str
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def dsl(self) -> str:
-        return quote(self.value)
-
-
-@dataclass(frozen=True)
-class Func:
-    name: str
-    args: tuple["Term", ...]
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        _check_name("function", self.name)
-        if not self.args:
-            raise ValueError("a compound term needs at least one argument")
-
-    def dsl(self) -> str:
-        return f"{self.name}({', '.join(a.dsl() for a in self.args)})"
-
-
-@dataclass(frozen=True)
-class BinOp:
-    op: str
-    left: "Term"
-    right: "Term"
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if self.op not in ARITH_OPS:
-            raise ValueError(f"unknown arithmetic operator {self.op!r}")
-
-    def dsl(self) -> str:
-        return f"{_paren(self.left, self.op, False)} {self.op} {_paren(self.right, self.op, True)}"
-
-
-@dataclass(frozen=True)
-class Neg:
-    term: "Term"
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def dsl(self) -> str:
-        inner = self.term.dsl()
-        return f"-{inner}" if isinstance(self.term, (Var, Int, Const, Func)) else f"-({inner})"
-
-
-@dataclass(frozen=True)
-class Aggregate:
-    fn: str
-    terms: tuple["Term", ...]
-    body: tuple["Literal", ...]
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if self.fn not in AGGREGATES:
-            raise ValueError(f"unknown aggregate {self.fn!r} (use {', '.join(AGGREGATES)})")
-        if not self.terms or not self.body:
-            raise ValueError("an aggregate needs terms and a body")
-
-    def dsl(self) -> str:
-        return f"{self.fn}{{{', '.join(t.dsl() for t in self.terms)} : {', '.join(l.dsl() for l in self.body)}}}"
-
-
-Term = Union[Var, Const, Int, Str, Func, BinOp, Neg, Aggregate]
-_PREC = {"+": 1, "-": 1, "*": 2, "/": 2, "\\": 2}
-
-
-def _paren(t: Term, op: str, right: bool) -> str:
-    if isinstance(t, BinOp) and (_PREC[t.op] < _PREC[op] or (right and _PREC[t.op] == _PREC[op])):
-        return f"({t.dsl()})"
-    return t.dsl()
-
-
-def quote(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-
-
-def term_vars(t: Term) -> Iterator[Var]:
-    """Variables of a term (aggregates excluded: their variables are local)."""
-    if isinstance(t, Var):
-        if not t.anonymous:
-            yield t
-    elif isinstance(t, Func):
-        for a in t.args:
-            yield from term_vars(a)
-    elif isinstance(t, BinOp):
-        yield from term_vars(t.left)
-        yield from term_vars(t.right)
-    elif isinstance(t, Neg):
-        yield from term_vars(t.term)
-
-
-def is_ground(t: Term) -> bool:
-    return not any(True for _ in term_vars(t)) and not has_anonymous(t)
-
-
-def has_anonymous(t: Term) -> bool:
-    """Whether ``_`` occurs in the term."""
-    if isinstance(t, Var):
-        return t.anonymous
-    if isinstance(t, Func):
-        return any(has_anonymous(a) for a in t.args)
-    if isinstance(t, BinOp):
-        return has_anonymous(t.left) or has_anonymous(t.right)
-    if isinstance(t, Neg):
-        return has_anonymous(t.term)
-    return False
-
-
-# ---------------------------------------------------------------- literals
-
-
-@dataclass(frozen=True)
-class Atom:
-    pred: str
-    args: tuple[Term, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        _check_name("predicate", self.pred)
-
-    @property
-    def arity(self) -> int:
-        return len(self.args)
-
-    def dsl(self) -> str:
-        if not self.args:
-            return self.pred
-        return f"{self.pred}({', '.join(a.dsl() for a in self.args)})"
-
-
-@dataclass(frozen=True)
-class AtomLit:
-    atom: Atom
-    negated: bool = False
-    prev: bool = False
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def dsl(self) -> str:
-        return ("not " if self.negated else "") + ("prev " if self.prev else "") + self.atom.dsl()
-
-
-@dataclass(frozen=True)
-class Cmp:
-    op: str
-    left: Term
-    right: Term
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        if self.op not in CMP_OPS:
-            raise ValueError(f"unknown comparison {self.op!r}")
-
-    def dsl(self) -> str:
-        return f"{self.left.dsl()} {self.op} {self.right.dsl()}"
-
-
-@dataclass(frozen=True)
-class TrueLit:
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def dsl(self) -> str:
-        return "true"
-
-
-Literal = Union[AtomLit, Cmp, TrueLit]
-
-
-def body_dsl(body: tuple[Literal, ...]) -> str:
-    return ", ".join(l.dsl() for l in body)
-
-
-@dataclass(frozen=True)
-class Clause:
-    head: Atom
-    body: tuple[Literal, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def dsl(self) -> str:
-        if not self.body:
-            return f"{self.head.dsl()}."
-        return f"{self.head.dsl()} :- {body_dsl(self.body)}."
-
-
-@dataclass(frozen=True)
-class Action:
-    name: str
-    args: tuple[Term, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
-
-    def __post_init__(self) -> None:
-        _check_name("action", self.name)
-
-    def dsl(self) -> str:
-        if not self.args:
-            return self.name
-        return f"{self.name}({', '.join(a.dsl() for a in self.args)})"
 
 
 @dataclass(frozen=True)
 class Param:
     var: str
     type: str
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if not VAR_RE.match(self.var) or self.var == "_":
             raise ValueError(f"invalid parameter name {self.var!r}")
-        _check_name("type", self.type) if self.type not in BUILTIN_TYPES else None
+        check_name("type", self.type) if self.type not in BUILTIN_TYPES else None
 
     def dsl(self) -> str:
         return f"{self.var}: {self.type}"
@@ -307,7 +45,7 @@ class Param:
 class Annotation:
     name: str
     args: tuple[Union[str, int], ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
 
     def dsl(self) -> str:
         parts = [quote(a) if isinstance(a, str) else str(a) for a in self.args]
@@ -367,18 +105,18 @@ def _sig(types: tuple[str, ...]) -> str:
 def _check_types(types: tuple[str, ...]) -> None:
     for t in types:
         if t not in BUILTIN_TYPES:
-            _check_name("type", t)
+            check_name("type", t)
 
 
 @dataclass(frozen=True)
 class Source(Entry):
     doc: str = ""
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "source"
 
     def __post_init__(self) -> None:
-        _check_name("source", self.name)
+        check_name("source", self.name)
 
     def dsl(self) -> str:
         doc = f" {quote(self.doc)}" if self.doc else ""
@@ -390,11 +128,11 @@ class Raw(Entry):
     types: tuple[str, ...] = ()
     doc: str = ""
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "raw"
 
     def __post_init__(self) -> None:
-        _check_name("raw fact", self.name)
+        check_name("raw fact", self.name)
         _check_types(self.types)
 
     def dsl(self) -> str:
@@ -407,11 +145,11 @@ class Primitive(Entry):
     types: tuple[str, ...] = ()
     doc: str = ""
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "primitive"
 
     def __post_init__(self) -> None:
-        _check_name("primitive", self.name)
+        check_name("primitive", self.name)
         _check_types(self.types)
 
     def dsl(self) -> str:
@@ -427,12 +165,12 @@ class Relation(Entry):
     types: tuple[str, ...] = ()
     clauses: tuple[Clause, ...] = ()
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.rkind not in RELATION_KINDS:
             raise ValueError(f"unknown relation kind {self.rkind!r}")
-        _check_name(self.rkind, self.name)
+        check_name(self.rkind, self.name)
         _check_types(self.types)
 
     @property
@@ -457,11 +195,11 @@ class Threshold(Entry):
     lo: int = 0
     hi: int = 0
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "threshold"
 
     def __post_init__(self) -> None:
-        _check_name("threshold", self.name)
+        check_name("threshold", self.name)
 
     def dsl(self) -> str:
         return f"{self.header_dsl()}threshold {self.name} = {self.value} in [{self.lo}, {self.hi}]."
@@ -472,13 +210,13 @@ class TypeDef(Entry):
     parent: str | None = None
     doc: str = ""
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "type"
 
     def __post_init__(self) -> None:
-        _check_name("type", self.name)
+        check_name("type", self.name)
         if self.parent is not None and self.parent not in BUILTIN_TYPES:
-            _check_name("type", self.parent)
+            check_name("type", self.parent)
 
     def dsl(self) -> str:
         parent = f" < {self.parent}" if self.parent else ""
@@ -490,11 +228,11 @@ class TypeDef(Entry):
 class ObjectDef(Entry):
     type: str = "any"
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "object"
 
     def __post_init__(self) -> None:
-        _check_name("object", self.name)
+        check_name("object", self.name)
 
     def dsl(self) -> str:
         return f"{self.header_dsl()}object {self.name} : {self.type}."
@@ -504,7 +242,7 @@ class ObjectDef(Entry):
 class PrimCall:
     name: str
     args: tuple[Term, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
 
     def dsl(self) -> str:
         return f"{self.name}({', '.join(a.dsl() for a in self.args)})"
@@ -519,11 +257,11 @@ class Skill(Entry):
     params: tuple[Param, ...] = ()
     calls: tuple[PrimCall, ...] = ()
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "skill"
 
     def __post_init__(self) -> None:
-        _check_name("skill", self.name, NAME_RE)
+        check_name("skill", self.name, NAME_RE)
         if not self.calls:
             raise ValueError(f"skill {self.name} needs at least one primitive call")
 
@@ -540,12 +278,12 @@ class Operator(Entry):
     skill: str = ""
     skill_args: tuple[Term, ...] = ()
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "operator"
 
     def __post_init__(self) -> None:
-        _check_name("operator", self.name)
-        _check_name("skill", self.skill, NAME_RE)
+        check_name("operator", self.name)
+        check_name("skill", self.skill, NAME_RE)
 
     def dsl(self) -> str:
         lines = [f"{self.header_dsl()}operator {self.name}{_params(self.params)}"]
@@ -564,11 +302,11 @@ class Rule(Entry):
     guard: tuple[Literal, ...] = ()
     action: Action = field(default_factory=lambda: Action("noop"))
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "rule"
 
     def __post_init__(self) -> None:
-        _check_name("rule", self.name, NAME_RE)
+        check_name("rule", self.name, NAME_RE)
 
     def dsl(self) -> str:
         when = f" when {body_dsl(self.guard)}" if self.guard else ""
@@ -583,12 +321,12 @@ class Monitor(Entry):
     recover_action: Action | None = None
     protect: tuple[str, ...] = ()
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "monitor"
     DEFAULT_PRIORITY = 1000
 
     def __post_init__(self) -> None:
-        _check_name("monitor", self.name, NAME_RE)
+        check_name("monitor", self.name, NAME_RE)
         if (self.recover_rule is None) == (self.recover_action is None):
             raise ValueError(f"monitor {self.name} needs exactly one recovery target")
 
@@ -610,12 +348,12 @@ class Recovery(Entry):
     guard: tuple[Literal, ...] = ()
     action: Action = field(default_factory=lambda: Action("noop"))
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "recovery"
 
     def __post_init__(self) -> None:
-        _check_name("recovery", self.name, NAME_RE)
-        _check_name("monitor", self.monitor, NAME_RE)
+        check_name("recovery", self.name, NAME_RE)
+        check_name("monitor", self.monitor, NAME_RE)
 
     def dsl(self) -> str:
         when = f" when {body_dsl(self.guard)}" if self.guard else ""
@@ -631,10 +369,10 @@ class Step:
     rule: str | None = None
     action: Action | None = None
     until: tuple[Literal, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        _check_name("step", self.name)
+        check_name("step", self.name)
         if (self.rule is None) == (self.action is None):
             raise ValueError(f"step {self.name} needs exactly one target (a rule name or `do action`)")
 
@@ -652,12 +390,12 @@ class Task(Entry):
     steps: tuple[Step, ...] = ()
     done: tuple[Literal, ...] = ()
     annotations: tuple[Annotation, ...] = ()
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
     kind = "task"
     DEFAULT_PRIORITY = 50
 
     def __post_init__(self) -> None:
-        _check_name("task", self.name)
+        check_name("task", self.name)
         if not self.steps:
             raise ValueError(f"task {self.name} needs at least one step")
 
@@ -681,7 +419,7 @@ AnyEntry = Union[
 @dataclass(frozen=True)
 class Include:
     path: str
-    span: Span = field(default_factory=_nospan, compare=False, repr=False)
+    span: Span = field(default_factory=nospan, compare=False, repr=False)
 
     def dsl(self) -> str:
         return f"include {quote(self.path)}."
@@ -727,41 +465,3 @@ class KB:
 
     def replace_entries(self, entries: tuple[AnyEntry, ...]) -> "KB":
         return KB(self.name, tuple(entries), self.files, dict(self.texts))
-
-
-def term_vars_many(terms) -> Iterator[Var]:
-    for t in terms:
-        yield from term_vars(t)
-
-
-def substitute(t: Term, sub: dict) -> Term:
-    """Replace variables (by name) and constants (by name, e.g. thresholds) in a term."""
-    if isinstance(t, Var):
-        return sub.get(t.name, t)
-    if isinstance(t, Const):
-        return sub.get(("const", t.name), t)
-    if isinstance(t, Func):
-        return Func(t.name, tuple(substitute(a, sub) for a in t.args), t.span)
-    if isinstance(t, BinOp):
-        return BinOp(t.op, substitute(t.left, sub), substitute(t.right, sub), t.span)
-    if isinstance(t, Neg):
-        return Neg(substitute(t.term, sub), t.span)
-    if isinstance(t, Aggregate):
-        return Aggregate(t.fn, tuple(substitute(x, sub) for x in t.terms), substitute_body(t.body, sub), t.span)
-    return t
-
-
-def substitute_atom(a: Atom, sub: dict) -> Atom:
-    return Atom(a.pred, tuple(substitute(x, sub) for x in a.args), a.span)
-
-
-def substitute_lit(l: Literal, sub: dict) -> Literal:
-    if isinstance(l, AtomLit):
-        return AtomLit(substitute_atom(l.atom, sub), l.negated, l.prev, l.span)
-    if isinstance(l, Cmp):
-        return Cmp(l.op, substitute(l.left, sub), substitute(l.right, sub), l.span)
-    return l
-
-
-def substitute_body(body, sub: dict) -> tuple:
-    return tuple(substitute_lit(l, sub) for l in body)
