@@ -9,6 +9,11 @@ clingo, the engine before the fast path), and the baseline. Interleaving episode
 episode puts the three under the same machine load. For each arm: successes, wall and
 process CPU seconds per episode; for the KB arms also the engine's share of the episode
 wall time (as ``kintsugi run`` reports it). Ratios are to the baseline.
+
+Before the arms of an episode, its environment is made and reset once, untimed (``--no-warm``
+skips it): a domain that builds an environment once per process and task (MetaWorld
+compiles its MuJoCo model, about 0.3 s) would otherwise charge that build to whichever
+arm runs first.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ def main() -> None:
     ap.add_argument("--limit", type=int)
     ap.add_argument("--baseline", required=True)
     ap.add_argument("--no-fresh", action="store_true", help="skip the fresh-solve arm")
+    ap.add_argument("--no-warm", action="store_true", help="do not make and reset each episode's environment before timing it")
     args = ap.parse_args()
     domain = get_domain(args.domain)
     kw = {k: v for k, v in (("split", args.split), ("episodes", args.episodes)) if v is not None}
@@ -43,6 +49,10 @@ def main() -> None:
     base = domain.baselines()[args.baseline]
     tot = {name: {"ok": 0, "wall": 0.0, "cpu": 0.0, "engine": 0.0} for name in [*arms, args.baseline]}
     for spec in specs:
+        if not args.no_warm:
+            env = domain.make_env(spec)
+            env.reset()
+            env.close()
         for name, eng in arms.items():
             w, c = time.perf_counter(), time.process_time()
             rec = run_episode(eng, domain, spec, keep_log=False)
@@ -59,7 +69,8 @@ def main() -> None:
         t["ok"] += int(r["success"])
     n = len(specs)
     b = tot[args.baseline]
-    print(f"{args.domain} {args.bank} {kw or ''} {n} episodes, interleaved; baseline {args.baseline}\n")
+    warm = "" if args.no_warm else ", environments warmed untimed"
+    print(f"{args.domain} {args.bank} {kw or ''} {n} episodes, interleaved{warm}; baseline {args.baseline}\n")
     print("| arm | success | wall s/ep | CPU s/ep | wall / baseline | CPU / baseline | engine share of wall |")
     print("|---|---|---:|---:|---:|---:|---:|")
     for name, t in tot.items():
