@@ -30,12 +30,26 @@ def test_worked_example_passes_on_the_kb_and_fails_on_the_broken_one(tmp_path):
     assert proc.returncode == 1, out
     assert re.search(r"PASSED .*test_never_puts_elsewhere", out), out
     assert re.search(r"FAILED .*test_broken_kb_puts_elsewhere", out), out
-    assert "Falsifying example" in out and "puts_elsewhere holds for this state" in out
-    # the counterexample the document shows is the one hypothesis finds and shrinks to
-    shown = re.search(r"E           (state: \{.*\})\n", DOC.read_text(encoding="utf-8")).group(1)
-    assert shown in out, out
-    state = json.loads(shown[len("state: "):])
-    assert len(state["facts"]) + len(state["prev"]) == 4
+    assert "puts_elsewhere holds for this state" in out, out
+    # hypothesis shrinks what it finds to a small state (which one can differ between its
+    # versions), and the state the document shows is itself a counterexample
+    found = json.loads(re.search(r"E\s+state: (\{.*\})\n", out).group(1))
+    assert len(found["facts"]) + len(found["prev"]) <= 4, out
+    shown = json.loads(re.search(r"E           state: (\{.*\})\n", DOC.read_text(encoding="utf-8")).group(1))
+    assert len(shown["facts"]) + len(shown["prev"]) == 4
+    ns: dict = {}
+    exec(compile(block.replace('@pytest.mark.kintsugi_kb("kb/examples/kitchen.kb")', ""), str(DOC), "exec"), ns)
+    from kintsugi.edits import KBDiff, apply
+    from kintsugi.engine import Engine
+    from kintsugi.gate import load_kb
+    from kintsugi.states import parse_json_state
+
+    broken, _ = apply(load_kb(ROOT / "kb/examples/kitchen.kb"), KBDiff(
+        op="modify_rule_guard", layer="L4", key="L4.rule.DepositAtGoal", path="guard", payload="ready(O), rtype_of(D, _), at(D)"))
+    for state in (found, shown):
+        st = parse_json_state(json.dumps(state))
+        assert ns["puts_elsewhere"](st, Engine(broken).decide(st)), state
+        assert not ns["puts_elsewhere"](st, Engine.from_file(ROOT / "kb/examples/kitchen.kb").decide(st)), state
 
 
 def test_other_snippets_run(tmp_path):

@@ -102,17 +102,21 @@ def assert_never(
         for s in states:
             one(_state(s))
         return
-    from hypothesis import HealthCheck, Phase, given, settings
+    from hypothesis import HealthCheck, Phase, given, seed, settings
 
     # no explain phase: it re-runs the failing example under a line tracer, which makes a
-    # Python-evaluated decision orders of magnitude slower
-    @settings(max_examples=max_examples, deadline=None, derandomize=derandomize, database=None,
-              phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.shrink),
+    # Python-evaluated decision orders of magnitude slower. A fixed seed rather than
+    # hypothesis's derandomize, whose seed is a digest of this function's source text
+    # (settings included): the examples drawn must not change when this code is edited.
+    @settings(max_examples=max_examples, deadline=None, derandomize=False, database=None,
+              phases=(Phase.explicit, Phase.reuse, Phase.generate, Phase.target, Phase.shrink),
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much])
     @given(states)
     def search(state: State) -> None:
         one(state)
 
+    if derandomize:
+        search = seed(0)(search)
     search.__name__ = f"assert_never[{name}]"
     search()
 
