@@ -43,17 +43,32 @@ def _targets(name: str, is_pkg: bool, node: ast.AST) -> list[str]:
     return [m for m in out if m in MODULES]
 
 
+def imports_of(name: str, source: str, is_pkg: bool = False) -> set[str]:
+    """The project modules a module's source imports anywhere (top level, inside functions,
+    under ``if TYPE_CHECKING``): an import moved into a function still counts."""
+    deps = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            deps.update(t for t in _targets(name, is_pkg, node) if t != name)
+    return deps
+
+
 def import_graph() -> dict[str, set[str]]:
-    """Every import anywhere in a module (top level or inside functions)."""
-    graph = {}
-    for name, path in MODULES.items():
-        tree = ast.parse(path.read_text(encoding="utf-8"))
-        deps = set()
-        for node in ast.walk(tree):
-            if isinstance(node, (ast.Import, ast.ImportFrom)):
-                deps.update(t for t in _targets(name, path.name == "__init__.py", node) if t != name)
-        graph[name] = deps
-    return graph
+    return {name: imports_of(name, path.read_text(encoding="utf-8"), path.name == "__init__.py") for name, path in MODULES.items()}
+
+
+def test_the_walker_sees_imports_inside_functions_and_type_checking_blocks():
+    source = """
+from typing import TYPE_CHECKING
+from . import ir
+if TYPE_CHECKING:
+    from .engine import Engine
+def f():
+    from .runner import run_bank
+    import kintsugi.states
+"""
+    assert imports_of("kintsugi.whynot", source) == {"kintsugi.ir", "kintsugi.engine", "kintsugi.runner", "kintsugi.states"}
+    assert imports_of("kintsugi.harness.search", "from .editor import SearchEditor", is_pkg=True) == {"kintsugi.harness.search.editor"}
 
 
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
