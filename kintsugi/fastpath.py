@@ -99,6 +99,7 @@ class _Clause:
 
 
 _LATER = object()
+_STATIC, _SELECT, _FIRES, _DYNAMIC, _NONE = (object() for _ in range(5))
 
 
 def _clause_vars(c: CClause) -> set[str]:
@@ -144,6 +145,7 @@ class FastPath:
         self.memo_stats: dict[tuple, list] = {}
         #: (pred, tuple) -> (clingo order key, clingo symbol) of atoms a model was asked for
         self.symbols: dict[tuple, tuple] = {}
+        self.kinds: dict[tuple, object] = {}
 
     # dependency graph: a node is a predicate key or (CAND, i), candidate i's k_fires atoms
     def _reads(self, node: tuple) -> set[tuple]:
@@ -243,6 +245,16 @@ class FastPath:
         finally:
             sys.setrecursionlimit(limit)
 
+    def kind(self, key: tuple) -> object:
+        """How an evaluation gets relation ``key``: _STATIC, _SELECT, _FIRES, _DYNAMIC or _NONE."""
+        if self.is_static.get(key):
+            return _STATIC
+        if key[0] in SPECIAL:
+            return _SELECT
+        if key == ("k_fires", 3):
+            return _FIRES
+        return _DYNAMIC if key in self.clauses else _NONE
+
     def plan_of(self, key: tuple) -> tuple:
         """(members, clauses, recursive) of the component that defines ``key``."""
         got = self._plans.get(key)
@@ -302,33 +314,36 @@ class Evaluation:
         if r is not None:
             return r
         fp = self.fp
-        if fp.is_static.get(key):
+        kind = fp.kinds.get(key)
+        if kind is None:
+            kind = fp.kinds[key] = fp.kind(key)
+        if kind is _DYNAMIC:
+            mkey, hit = self._memo_get(key)
+            if hit is not None:
+                self.rels.update(hit)
+                return self.rels[key]
+            self._compute(key, self.rels)
+            if mkey is not None:
+                members = fp.plan_of(key)[0]
+                self._remember(mkey, {m: self.rels[m] for m in members})
+            return self.rels[key]
+        if kind is _STATIC:
             r = fp.static.get(key)
             if r is None:
                 self._compute(key, fp.static)
                 r = fp.static[key]
             self.rels[key] = r  # shared, never written: later reads in this decision skip the lookup
             return r
-        if key[0] in SPECIAL:
+        if kind is _SELECT:
             self._select()
             return self.rels[key]
-        if key == ("k_fires", 3):
+        if kind is _FIRES:
             out = set()
             for i in fp.cand_clauses:
                 out |= self.fires(i)
             r = self.rels[key] = Rel(out)
             return r
-        if key not in fp.clauses:
-            return EMPTY
-        mkey, hit = self._memo_get(key)
-        if hit is not None:
-            self.rels.update(hit)
-            return self.rels[key]
-        self._compute(key, self.rels)
-        if mkey is not None:
-            members = fp.plan_of(key)[0]
-            self._remember(mkey, {m: self.rels[m] for m in members})
-        return self.rels[key]
+        return EMPTY
 
     def _memo_get(self, node: tuple) -> tuple:
         """(memo key, memoised value or None); the key is None when ``node`` is not memoised now."""
@@ -385,7 +400,16 @@ class Evaluation:
         members, clauses, recursive = self.fp.plan_of(key)
         for m in members:
             store[m] = Rel()
-        if recursive and SEMI_NAIVE and COMPILE:
+        if not recursive:  # one member, and no clause reads it: no index to drop
+            rel = store[key]
+            try:
+                for c in clauses:
+                    rel.tuples.update(c.heads(self))
+            except BaseException:
+                store.pop(key, None)
+                raise
+            return
+        if SEMI_NAIVE and COMPILE:
             comp = self.fp.scc.get(key, frozenset([key]))
             variants = []
             for c in clauses:
