@@ -158,6 +158,8 @@ class Engine:
         self.persisted = sorted(n for n in self.field_names if n != "did")
         self.by_head = index_clauses(self.program.clauses)
         self._facts: dict[clingo.Symbol, tuple] = {}
+        #: (candidate, action, skill arguments) -> action text, calls, effects, did fact (decisions without proof)
+        self._bound: dict[tuple, tuple] = {}
         self.named_clauses = [name_anonymous(c) for c in self.program.clauses]
         self.cache: OrderedDict = OrderedDict()
         self.cache_size = cache_size
@@ -253,8 +255,6 @@ class Engine:
             arity = len(self.checked.signatures[name].types)
             fields.extend(self._fact(s) for s in model.lookup(name, arity))
         failed_effects = self._failed_effects(model)
-        tasks = {tuple(s.arguments) for s in model.lookup("k_task", 2)}
-        tdone = {tuple(s.arguments) for s in model.lookup("k_tdone", 2)}
         prover = Prover(self.by_head, model, self.fact_keys, self.field_keys, self.derived_keys)
         fired_view: tuple = ()
         if why_not:
@@ -262,11 +262,30 @@ class Engine:
             fired.sort(key=lambda x: (-x[0].priority, x[0].order, x[0].index))
             fired_view = tuple((c.key, str(a), c.priority) for c, a in fired)
         if not winners:
+            tasks = {tuple(s.arguments) for s in model.lookup("k_task", 2)}
+            tdone = {tuple(s.arguments) for s in model.lookup("k_tdone", 2)}
             status = "done" if tasks and tasks <= tdone else "none"
             wn = self._why_not(model, None, prover)
             return Decision(status, why_not=wn, fired=fired_view, fields=tuple(sorted(fields, key=str)), failed_effects=failed_effects)
         # k_win holds the best-ranked candidate's instances, sorted in clingo's symbol order
         cand, action, skill_args = winners[0]
+        if not trace and not why_not:
+            # without a proof, the action's text, skill calls, effects and `did` fact are a
+            # function of the candidate and the two symbols: kept, as rollouts repeat them
+            bound = self._bound.get((cand.index, action, skill_args))
+            if bound is None:
+                if len(self._bound) > 50_000:
+                    self._bound.clear()
+                sub = {p.name: a for p, a in zip(cand.action.args, action.arguments) if isinstance(p, ir.Var)}
+                bound = self._bound[(cand.index, action, skill_args)] = (
+                    str(action), self._bind_skill(cand, skill_args), self._effects(cand, sub), symbol_to_fact(clingo.Function("did", [action])))
+            text, calls, effects, action_fact = bound
+            fields.append(action_fact)
+            return Decision(
+                "action", action=text, rule_key=cand.key, rule=cand.name, priority=cand.priority, operator=cand.operator, skill=cand.skill,
+                calls=calls, effects=effects, trace=None, why_not=(), fired=fired_view, fields=tuple(sorted(fields, key=str)),
+                action_fact=action_fact, failed_effects=failed_effects,
+            )
         atom = clingo.Function("k_fires", [clingo.Number(cand.index), action, skill_args])
         root = None
         sub = {}
