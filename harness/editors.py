@@ -118,6 +118,8 @@ class LiteLLMEditor(Editor):
 
         from .credentials import permanent
 
+        litellm.suppress_debug_info = True  # its banners on every failure; the error is reported below
+
         kwargs: dict[str, Any] = dict(model=self.model, messages=messages, tools=TOOLS, timeout=self.timeout, temperature=self.temperature)
         if self.api_base:
             # the provider's own key is never sent to another server; OpenAI-compatible
