@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 from . import ir
+from .fastplan import Plan, _agg_vars
 
 
 class NoCode(Exception):
@@ -113,87 +114,139 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
     positive atom at that position reads ``ev.rel((DELTA, pred, arity))`` instead, the
     tuples new in the last round of a semi-naive fixpoint (:mod:`kintsugi.fastrec`)."""
     w = _Writer(helpers)
+
+    def literals(order: list[ir.Literal], bound: set[str], delta_at: int | None) -> None:
+        for pos, l in enumerate(order):
+            if isinstance(l, ir.TrueLit):
+                continue
+            if isinstance(l, ir.AtomLit):
+                key = ("prev:" + l.atom.pred if l.prev else l.atom.pred, l.atom.arity)
+                if pos == delta_at:
+                    if l.negated or l.prev:
+                        raise NoCode("a delta on a negated or previous-step atom")
+                    key = (DELTA, *key)
+                args = l.atom.args
+                if l.negated:
+                    if any(ir.has_anonymous(a) or not {v.name for v in ir.term_vars(a)} <= bound for a in args):
+                        # `not p(X, _)`: no tuple with these values at the bound positions
+                        ground = [i for i, a in enumerate(args) if not ir.has_anonymous(a) and {v.name for v in ir.term_vars(a)} <= bound]
+                        if any(not (isinstance(a, ir.Var) and a.anonymous) for i, a in enumerate(args) if i not in ground):
+                            raise NoCode("negation with unbound arguments")
+                        parts = [w.expr(args[i], bound) for i in ground]
+                        if any(p[1] for p in parts):
+                            raise NoCode("negation with `_` and arithmetic")
+                        idx = w.rel_part(key, f"index({tuple(ground)!r})")
+                        w.emit(f"if ({''.join(p[0] + ', ' for p in parts)}) in {idx}: continue")
+                        continue
+                    parts = [w.expr(a, bound) for a in args]
+                    tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
+                    if any(p[1] for p in parts):
+                        t = w.tmp()
+                        w.emit(f"{t} = {tup}")
+                        w.emit(f"if None in {t}: continue")
+                        tup = t
+                    rows = w.rel_part(key, "tuples")
+                    w.emit(f"if {tup} in {rows}: continue")
+                    continue
+                row = w.tmp()
+                if key == ("k_fires", 3) and isinstance(args[0], ir.Int) and not l.prev:
+                    w.emit(f"for {row} in ev.fires({args[0].value}):")
+                    w.depth += 1
+                    w.pattern(args[1], f"{row}[1]", bound)
+                    w.pattern(args[2], f"{row}[2]", bound)
+                    continue
+                ground = [i for i, a in enumerate(args) if not ir.has_anonymous(a) and {v.name for v in ir.term_vars(a)} <= bound]
+                if ground:
+                    parts = [w.expr(args[i], bound) for i in ground]
+                    vals = "(" + "".join(p[0] + ", " for p in parts) + ")"
+                    if any(p[1] for p in parts):
+                        t = w.tmp()
+                        w.emit(f"{t} = {vals}")
+                        w.emit(f"if None in {t}: continue")
+                        vals = t
+                    idx = w.rel_part(key, f"index({tuple(ground)!r})")
+                    w.emit(f"for {row} in {idx}.get({vals}, ()):")
+                else:
+                    rows = w.rel_part(key, "tuples")
+                    w.emit(f"for {row} in {rows}:")
+                w.depth += 1
+                for i, a in enumerate(args):
+                    if i not in ground:
+                        w.pattern(a, f"{row}[{i}]", bound)
+                continue
+            if isinstance(l, ir.Cmp):
+                if isinstance(l.left, ir.Aggregate) or isinstance(l.right, ir.Aggregate):
+                    aggregate(l, bound)
+                    continue
+                lv = {v.name for v in ir.term_vars(l.left)}
+                rv = {v.name for v in ir.term_vars(l.right)}
+                if l.op == "=" and not lv | rv <= bound:
+                    for a, b in ((l.left, l.right), (l.right, l.left)):
+                        if isinstance(a, ir.Var) and a.name not in bound and {v.name for v in ir.term_vars(b)} <= bound:
+                            code, maybe = w.expr(b, bound)
+                            w.emit(f"{_var(a.name)} = {code}")
+                            if maybe:
+                                w.emit(f"if {_var(a.name)} is None: continue")
+                            bound.add(a.name)
+                            break
+                    else:
+                        raise NoCode("assignment")
+                    continue
+                (a, ma), (b, mb) = w.expr(l.left, bound), w.expr(l.right, bound)
+                ta, tb = w.tmp(), w.tmp()
+                w.emit(f"{ta} = {a}")
+                w.emit(f"{tb} = {b}")
+                none = " or ".join([f"{ta} is None"] * ma + [f"{tb} is None"] * mb)
+                if l.op in ("=", "!="):
+                    test = f"{ta} {'==' if l.op == '=' else '!='} {tb}"
+                else:
+                    test = f"(({ta} {l.op} {tb}) if type({ta}) is int and type({tb}) is int else _cmp({l.op!r}, {ta}, {tb}))"
+                w.emit(f"if {none + ' or ' if none else ''}not {test}: continue")
+                continue
+            raise NoCode(f"literal {l!r}")
+
+    def aggregate(l: ir.Cmp, bound: set[str]) -> None:
+        """``<agg> op T`` / ``T op <agg>`` / ``V = <agg>``: the aggregate's element set filled by
+        its own loops (the interpreted plan's order, locals inside), then its value tested
+        or bound exactly as :meth:`kintsugi.fastpath.Evaluation.aggregate` and the plan do."""
+        agg = l.left if isinstance(l.left, ir.Aggregate) else l.right
+        left_is_agg = agg is l.left
+        other = l.right if left_is_agg else l.left
+        if isinstance(other, ir.Aggregate) or (isinstance(other, ir.Var) and other.anonymous):
+            raise NoCode("aggregate against an aggregate or `_`")
+        inner_bound = bound & _agg_vars(agg)
+        order = Plan(agg.body, set(inner_bound)).order
+        elems = w.tmp()
+        w.emit(f"{elems} = set()")
+        depth = w.depth
+        w.emit("for _once in ONCE:")
+        w.depth += 1
+        literals(order, inner_bound, None)
+        parts = [w.expr(t, inner_bound) for t in agg.terms]
+        tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
+        if any(p[1] for p in parts):
+            t = w.tmp()
+            w.emit(f"{t} = {tup}")
+            w.emit(f"if None not in {t}: {elems}.add({t})")
+        else:
+            w.emit(f"{elems}.add({tup})")
+        w.depth = depth
+        val = w.tmp()
+        w.emit(f"{val} = _aggval({agg.fn!r}, {elems})")
+        if l.op == "=" and isinstance(other, ir.Var) and other.name not in bound:
+            w.emit(f"{_var(other.name)} = {val}")
+            bound.add(other.name)
+            return
+        code, _ = w.expr(other, bound)
+        o = w.tmp()
+        w.emit(f"{o} = {code}")
+        test = f"_cmp({l.op!r}, {val}, {o})" if left_is_agg else f"_cmp({l.op!r}, {o}, {val})"
+        w.emit(f"if {o} is None or not {test}: continue")
+
     bound: set[str] = set()
     w.emit("for _once in ONCE:")
     w.depth += 1
-    for pos, l in enumerate(body_order):
-        if isinstance(l, ir.TrueLit):
-            continue
-        if isinstance(l, ir.AtomLit):
-            key = ("prev:" + l.atom.pred if l.prev else l.atom.pred, l.atom.arity)
-            if pos == delta_at:
-                if l.negated or l.prev:
-                    raise NoCode("a delta on a negated or previous-step atom")
-                key = (DELTA, *key)
-            args = l.atom.args
-            if l.negated:
-                if any(ir.has_anonymous(a) or not {v.name for v in ir.term_vars(a)} <= bound for a in args):
-                    raise NoCode("negation with unbound arguments")
-                parts = [w.expr(a, bound) for a in args]
-                tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
-                if any(p[1] for p in parts):
-                    t = w.tmp()
-                    w.emit(f"{t} = {tup}")
-                    w.emit(f"if None in {t}: continue")
-                    tup = t
-                rows = w.rel_part(key, "tuples")
-                w.emit(f"if {tup} in {rows}: continue")
-                continue
-            row = w.tmp()
-            if key == ("k_fires", 3) and isinstance(args[0], ir.Int) and not l.prev:
-                w.emit(f"for {row} in ev.fires({args[0].value}):")
-                w.depth += 1
-                w.pattern(args[1], f"{row}[1]", bound)
-                w.pattern(args[2], f"{row}[2]", bound)
-                continue
-            ground = [i for i, a in enumerate(args) if not ir.has_anonymous(a) and {v.name for v in ir.term_vars(a)} <= bound]
-            if ground:
-                parts = [w.expr(args[i], bound) for i in ground]
-                vals = "(" + "".join(p[0] + ", " for p in parts) + ")"
-                if any(p[1] for p in parts):
-                    t = w.tmp()
-                    w.emit(f"{t} = {vals}")
-                    w.emit(f"if None in {t}: continue")
-                    vals = t
-                idx = w.rel_part(key, f"index({tuple(ground)!r})")
-                w.emit(f"for {row} in {idx}.get({vals}, ()):")
-            else:
-                rows = w.rel_part(key, "tuples")
-                w.emit(f"for {row} in {rows}:")
-            w.depth += 1
-            for i, a in enumerate(args):
-                if i not in ground:
-                    w.pattern(a, f"{row}[{i}]", bound)
-            continue
-        if isinstance(l, ir.Cmp):
-            if isinstance(l.left, ir.Aggregate) or isinstance(l.right, ir.Aggregate):
-                raise NoCode("aggregate")
-            lv = {v.name for v in ir.term_vars(l.left)}
-            rv = {v.name for v in ir.term_vars(l.right)}
-            if l.op == "=" and not lv | rv <= bound:
-                for a, b in ((l.left, l.right), (l.right, l.left)):
-                    if isinstance(a, ir.Var) and a.name not in bound and {v.name for v in ir.term_vars(b)} <= bound:
-                        code, maybe = w.expr(b, bound)
-                        w.emit(f"{_var(a.name)} = {code}")
-                        if maybe:
-                            w.emit(f"if {_var(a.name)} is None: continue")
-                        bound.add(a.name)
-                        break
-                else:
-                    raise NoCode("assignment")
-                continue
-            (a, ma), (b, mb) = w.expr(l.left, bound), w.expr(l.right, bound)
-            ta, tb = w.tmp(), w.tmp()
-            w.emit(f"{ta} = {a}")
-            w.emit(f"{tb} = {b}")
-            none = " or ".join([f"{ta} is None"] * ma + [f"{tb} is None"] * mb)
-            if l.op in ("=", "!="):
-                test = f"{ta} {'==' if l.op == '=' else '!='} {tb}"
-            else:
-                test = f"(({ta} {l.op} {tb}) if type({ta}) is int and type({tb}) is int else _cmp({l.op!r}, {ta}, {tb}))"
-            w.emit(f"if {none + ' or ' if none else ''}not {test}: continue")
-            continue
-        raise NoCode(f"literal {l!r}")
+    literals(body_order, bound, delta_at)
     parts = [w.expr(a, bound) for a in head.args]
     tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
     if any(p[1] for p in parts):

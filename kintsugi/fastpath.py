@@ -43,7 +43,7 @@ from . import ir
 from .compiler import CClause
 from .fastcode import NoCode, compile_clause
 from .fastrec import delta_variants, fixpoint
-from .fastplan import CAND, EMPTY, INF, SUP, Env, Plan, Rel, Text, Unsupported, _arith, _cmp, _const, _int, _less, _lvars, from_symbol, order_key, state_value, term_fn, to_symbol
+from .fastplan import CAND, EMPTY, INF, SUP, Env, Plan, Rel, Text, Unsupported, _aggval, _arith, _cmp, _const, _int, _less, _lvars, from_symbol, order_key, state_value, term_fn, to_symbol
 from .proof import Model
 
 __all__ = ["FastPath", "FastModel", "Evaluation", "Unsupported", "Text", "SUP", "order_key"]
@@ -70,7 +70,7 @@ def _neg(v: Any) -> Any:
     raise Unsupported("classical negation of a term")
 
 
-HELPERS = {"_arith": _arith, "_cmp": _cmp, "_const": _const, "_func": _func, "_neg": _neg}
+HELPERS = {"_aggval": _aggval, "_arith": _arith, "_cmp": _cmp, "_const": _const, "_func": _func, "_neg": _neg}
 
 
 class _Clause:
@@ -472,18 +472,7 @@ class Evaluation:
             vals = tuple(f(e) for f in tfns)
             if None not in vals:
                 elems.add(vals)
-        if fn == "count":
-            return len(elems)
-        if fn == "sum":
-            return _int(sum(t[0] for t in elems if type(t[0]) is int))
-        if not elems:
-            return SUP if fn == "min" else INF
-        firsts = [t[0] for t in elems]
-        best = firsts[0]
-        for v in firsts[1:]:
-            if (fn == "min" and _less(v, best)) or (fn == "max" and _less(best, v)):
-                best = v
-        return best
+        return _aggval(fn, elems)
 
 
 # ------------------------------------------------------------------ the model view

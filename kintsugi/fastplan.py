@@ -90,6 +90,22 @@ def _int(x: int) -> int:
     return x
 
 
+def _aggval(fn: str, elems: set) -> Any:
+    """The value of ``#count``/``#sum``/``#min``/``#max`` over a set of element tuples."""
+    if fn == "count":
+        return len(elems)
+    if fn == "sum":
+        return _int(sum(t[0] for t in elems if type(t[0]) is int))
+    if not elems:
+        return SUP if fn == "min" else INF
+    firsts = [t[0] for t in elems]
+    best = firsts[0]
+    for v in firsts[1:]:
+        if (fn == "min" and _less(v, best)) or (fn == "max" and _less(best, v)):
+            best = v
+    return best
+
+
 def _arith(op: str, x: Any, y: Any) -> Any:
     if type(x) is not int or type(y) is not int:
         return None
