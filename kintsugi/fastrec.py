@@ -16,19 +16,18 @@ A clause the generator cannot write as a delta variant is evaluated whole every 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from . import ir
 from .fastcode import DELTA, NoCode, compile_clause
 from .fastplan import Rel
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .fastpath import Evaluation, _Clause
-
+# the clauses and the evaluation passed in are kintsugi.fastpath's (_Clause, Evaluation);
+# they are not imported here, not even for type checking: fastpath imports this module
 _NAIVE = None  # a clause evaluated whole every round
 
 
-def delta_variants(c: "_Clause", comp: frozenset, helpers: dict[str, Any]) -> list | None:
+def delta_variants(c: Any, comp: frozenset, helpers: dict[str, Any]) -> list | None:
     """The clause's delta variants in component ``comp`` ([] when its body reads no member:
     it contributes in the first round only), or None when one cannot be written."""
     order = c.plan.order
@@ -45,7 +44,7 @@ def delta_variants(c: "_Clause", comp: frozenset, helpers: dict[str, Any]) -> li
     return out
 
 
-def fixpoint(ev: "Evaluation", members: list, clauses: list, store: dict, variants: list) -> None:
+def fixpoint(ev: Any, members: list, clauses: list, store: dict, variants: list) -> None:
     """Fill ``store[m]`` (fresh, empty relations) for every member: the component's least
     fixpoint. ``variants[i]`` is ``delta_variants`` of ``clauses[i]``."""
     rels = ev.rels
