@@ -99,7 +99,15 @@ class _Clause:
 
 
 _LATER = object()
-_STATIC, _SELECT, _FIRES, _DYNAMIC, _NONE = (object() for _ in range(5))
+_STATIC, _SELECT, _FIRES, _DYNAMIC, _NONE, _CAND = (object() for _ in range(6))
+
+
+class _Node:
+    """What an evaluation needs about one relation (or one candidate's k_fires atoms): how
+    it is obtained, its component, the inputs its memo key reads, its memo statistics
+    ([lookups, hits, evaluations left without memo])."""
+
+    __slots__ = ("kind", "members", "clauses", "recursive", "comp", "inputs", "stats")
 
 
 def _clause_vars(c: CClause) -> set[str]:
@@ -145,7 +153,7 @@ class FastPath:
         self.memo_stats: dict[tuple, list] = {}
         #: (pred, tuple) -> (clingo order key, clingo symbol) of atoms a model was asked for
         self.symbols: dict[tuple, tuple] = {}
-        self.kinds: dict[tuple, object] = {}
+        self.nodes: dict[tuple, _Node] = {}
 
     # dependency graph: a node is a predicate key or (CAND, i), candidate i's k_fires atoms
     def _reads(self, node: tuple) -> set[tuple]:
@@ -255,6 +263,21 @@ class FastPath:
             return _FIRES
         return _DYNAMIC if key in self.clauses else _NONE
 
+    def node(self, key: tuple) -> "_Node":
+        """The evaluation record of relation ``key`` (or ``(CAND, i)``), built on first use."""
+        n = _Node()
+        n.kind = _CAND if key[0] == CAND else self.kind(key)
+        n.members, n.clauses, n.recursive, n.comp = [key], [], False, frozenset([key])
+        if n.kind is _CAND:
+            n.clauses = self.cand_clauses.get(key[1], [])
+        elif n.kind is _DYNAMIC or n.kind is _STATIC:
+            n.members, n.clauses, n.recursive = self.plan_of(key)
+            n.comp = self.scc.get(key, n.comp)
+        n.inputs = self.inputs_of.get(key, ())
+        n.stats = self.memo_stats.setdefault(key, [0, 0, 0])
+        self.nodes[key] = n
+        return n
+
     def plan_of(self, key: tuple) -> tuple:
         """(members, clauses, recursive) of the component that defines ``key``."""
         got = self._plans.get(key)
@@ -314,23 +337,23 @@ class Evaluation:
         if r is not None:
             return r
         fp = self.fp
-        kind = fp.kinds.get(key)
-        if kind is None:
-            kind = fp.kinds[key] = fp.kind(key)
+        node = fp.nodes.get(key)
+        if node is None:
+            node = fp.node(key)
+        kind = node.kind
         if kind is _DYNAMIC:
-            mkey, hit = self._memo_get(key)
+            mkey, hit = self._memo_get(key, node)
             if hit is not None:
                 self.rels.update(hit)
                 return self.rels[key]
-            self._compute(key, self.rels)
+            self._compute(node, self.rels)
             if mkey is not None:
-                members = fp.plan_of(key)[0]
-                self._remember(mkey, {m: self.rels[m] for m in members})
+                self._remember(mkey, {m: self.rels[m] for m in node.members})
             return self.rels[key]
         if kind is _STATIC:
             r = fp.static.get(key)
             if r is None:
-                self._compute(key, fp.static)
+                self._compute(node, fp.static)
                 r = fp.static[key]
             self.rels[key] = r  # shared, never written: later reads in this decision skip the lookup
             return r
@@ -345,16 +368,13 @@ class Evaluation:
             return r
         return EMPTY
 
-    def _memo_get(self, node: tuple) -> tuple:
+    def _memo_get(self, key: tuple, node: "_Node") -> tuple:
         """(memo key, memoised value or None); the key is None when ``node`` is not memoised now."""
-        stats = self.fp.memo_stats
-        st = stats.get(node)
-        if st is None:
-            st = stats[node] = [0, 0, 0]
-        elif st[2]:
+        st = node.stats
+        if st[2]:
             st[2] -= 1
             return None, None
-        mkey = self._memo_key(node)
+        mkey = self._memo_key(key, node.inputs)
         if mkey is None:
             return None, None
         got = self.fp.memo.get(mkey)
@@ -367,26 +387,25 @@ class Evaluation:
             st[0] = st[1] = 0
         return mkey, got
 
-    def _memo_key(self, node: tuple) -> tuple | None:
+    def _memo_key(self, key: tuple, inputs: tuple) -> tuple | None:
         """The node and the contents of the input relations it reads, or None when they
         hold more than ``MEMO_INPUTS`` tuples (large states rarely repeat; not memoised)."""
-        keys = self.fp.inputs_of.get(node, ())
-        parts = self._parts.get(keys)
+        parts = self._parts.get(inputs)
         if parts is None:
             rels = self.rels
-            if sum(len(rels[k].tuples) for k in keys if k in rels) > MEMO_INPUTS:
-                parts = self._parts[keys] = False
+            if sum(len(rels[k].tuples) for k in inputs if k in rels) > MEMO_INPUTS:
+                parts = self._parts[inputs] = False
             else:
                 fs = self._fs
                 out = []
-                for k in keys:
+                for k in inputs:
                     f = fs.get(k)
                     if f is None:
                         r = rels.get(k)
                         f = fs[k] = frozenset(r.tuples) if r is not None else frozenset()
                     out.append(f)
-                parts = self._parts[keys] = tuple(out)
-        return (node, parts) if parts is not False else None
+                parts = self._parts[inputs] = tuple(out)
+        return (key, parts) if parts is not False else None
 
     def _remember(self, mkey: tuple | None, value) -> None:
         if mkey is None:
@@ -396,12 +415,11 @@ class Evaluation:
             memo.clear()
         memo[mkey] = value
 
-    def _compute(self, key: tuple, store: dict) -> None:
-        members, clauses, recursive = self.fp.plan_of(key)
-        for m in members:
-            store[m] = Rel()
+    def _compute(self, node: "_Node", store: dict) -> None:
+        members, clauses, recursive = node.members, node.clauses, node.recursive
         if not recursive:  # one member, and no clause reads it: no index to drop
-            rel = store[key]
+            key = members[0]
+            rel = store[key] = Rel()
             try:
                 for c in clauses:
                     rel.tuples.update(c.heads(self))
@@ -409,8 +427,10 @@ class Evaluation:
                 store.pop(key, None)
                 raise
             return
+        for m in members:
+            store[m] = Rel()
         if SEMI_NAIVE and COMPILE:
-            comp = self.fp.scc.get(key, frozenset([key]))
+            comp = node.comp
             variants = []
             for c in clauses:
                 if c.variants is _LATER:
@@ -444,10 +464,14 @@ class Evaluation:
     def fires(self, index: int) -> set:
         got = self.cands.get(index)
         if got is None:
-            mkey, got = self._memo_get((CAND, index))
+            key = (CAND, index)
+            node = self.fp.nodes.get(key)
+            if node is None:
+                node = self.fp.node(key)
+            mkey, got = self._memo_get(key, node)
             if got is None:
                 got = set()
-                for c in self.fp.cand_clauses.get(index, []):
+                for c in node.clauses:
                     got.update(c.heads(self))
                 self._remember(mkey, got)
             self.cands[index] = got
