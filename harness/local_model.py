@@ -8,7 +8,7 @@ The editor reaches it through the same litellm client code as a hosted model::
     with LocalServer() as server:
         editor = LiteLLMEditor(server.model, api_base=server.api_base)
 
-or from the shell (the server stays in the foreground; Ctrl-C stops it)::
+or from the shell (the server replaces the process, in the foreground; Ctrl-C stops it)::
 
     python -m kintsugi.harness.local_model --port 8765
     kintsugi evolve ... --editor litellm:openai/gemma-3-270m --api-base http://127.0.0.1:8765/v1
@@ -174,11 +174,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 1
     cmd = server_command(path, host="127.0.0.1", port=args.port, n_ctx=args.n_ctx, n_threads=args.threads or min(2, os.cpu_count() or 1))
-    print(f"serving {path.name} as openai/{ALIAS} on http://127.0.0.1:{args.port}/v1", file=sys.stderr)
-    try:
-        return subprocess.call(cmd)
-    except KeyboardInterrupt:
-        return 130
+    print(f"serving {path.name} as openai/{ALIAS} on http://127.0.0.1:{args.port}/v1", file=sys.stderr, flush=True)
+    os.execv(sys.executable, cmd)  # the server replaces this process: its pid is the one to stop
+    return 0  # not reached
 
 
 if __name__ == "__main__":
