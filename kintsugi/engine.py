@@ -251,9 +251,10 @@ class Engine:
             raise EngineError("the grounder left candidate actions undecided; the program is not stratified")
         winners = [(self.candidates[s.arguments[0].number], s.arguments[1], s.arguments[2]) for s in model.lookup("k_win", 3)]
         fields = []
+        as_facts = getattr(model, "facts", None)  # the fast path's model gives the facts directly
         for name in self.persisted:
             arity = len(self.checked.signatures[name].types)
-            fields.extend(self._fact(s) for s in model.lookup(name, arity))
+            fields.extend(as_facts(name, arity) if as_facts is not None else (self._fact(s) for s in model.lookup(name, arity)))
         failed_effects = self._failed_effects(model)
         prover = Prover(self.by_head, model, self.fact_keys, self.field_keys, self.derived_keys)
         fired_view: tuple = ()

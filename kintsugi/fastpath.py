@@ -42,6 +42,7 @@ import clingo
 from . import ir
 from .compiler import CClause
 from .fastcode import NoCode, compile_clause
+from .facts import symbol_to_fact
 from .fastrec import delta_variants, fixpoint
 from .fastplan import CAND, EMPTY, INF, SUP, Env, Plan, Rel, Text, Unsupported, _aggval, _arith, _cmp, _const, _int, _less, _lvars, from_symbol, order_key, state_value, term_fn, to_symbol
 from .proof import Model
@@ -153,6 +154,8 @@ class FastPath:
         self.memo_stats: dict[tuple, list] = {}
         #: (pred, tuple) -> (clingo order key, clingo symbol) of atoms a model was asked for
         self.symbols: dict[tuple, tuple] = {}
+        #: (pred, tuple) -> the atom as a state fact (FastModel.facts)
+        self.facts: dict[tuple, tuple] = {}
         self.nodes: dict[tuple, _Node] = {}
 
     # dependency graph: a node is a predicate key or (CAND, i), candidate i's k_fires atoms
@@ -453,7 +456,7 @@ class Evaluation:
                     rel.tuples.update(new)
                     if len(rel.tuples) != before:
                         grew = True
-                        rel._idx.clear()
+                        rel.grew()
                 if not recursive or not grew:
                     break
         except BaseException:
@@ -569,6 +572,23 @@ class FastModel(Model):
                 if rel is not EMPTY:
                     rel.syms = out
             self._sig[key] = out
+        return out
+
+    def facts(self, pred: str, arity: int) -> list[tuple]:
+        """The atoms of ``pred/arity`` as state facts (``symbol_to_fact`` of each symbol, kept
+        per engine), in no particular order: what the engine persists as next-step fields."""
+        rel = self.ev.rel((pred, arity))
+        if not rel.tuples:
+            return []
+        known = self.ev.fp.facts
+        if len(known) > SYMBOLS_SIZE:
+            known.clear()
+        out = []
+        for t in rel.tuples:
+            f = known.get((pred, t))
+            if f is None:
+                f = known[(pred, t)] = symbol_to_fact(clingo.Function(pred, [to_symbol(v) for v in t]))
+            out.append(f)
         return out
 
     def holds(self, sym: clingo.Symbol) -> bool:

@@ -555,7 +555,8 @@ class Rel:
 
     def __init__(self, tuples: set | None = None) -> None:
         self.tuples: set = tuples if tuples is not None else set()
-        self._idx: dict = {}
+        #: position tuple -> index, made on the first lookup (most relations are never indexed)
+        self._idx: dict | None = None
         #: the atoms as clingo symbols in clingo's order, once asked for (FastModel)
         self.syms: list | None = None
 
@@ -564,13 +565,20 @@ class Rel:
 
     def index(self, pos: tuple[int, ...]) -> dict:
         """The tuples by their values at ``pos`` (built on first use, dropped when the relation grows)."""
-        idx = self._idx.get(pos)
+        idxs = self._idx
+        if idxs is None:
+            idxs = self._idx = {}
+        idx = idxs.get(pos)
         if idx is None:
             idx = {}
             for t in self.tuples:
                 idx.setdefault(tuple([t[p] for p in pos]), []).append(t)
-            self._idx[pos] = idx
+            idxs[pos] = idx
         return idx
+
+    def grew(self) -> None:
+        """The tuples changed: drop the indexes."""
+        self._idx = None
 
 
 EMPTY = Rel()

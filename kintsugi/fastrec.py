@@ -20,7 +20,7 @@ from typing import Any
 
 from . import ir
 from .fastcode import DELTA, NoCode, compile_clause
-from .fastplan import Rel
+from .fastplan import EMPTY, Rel
 
 # the clauses and the evaluation passed in are kintsugi.fastpath's (_Clause, Evaluation);
 # they are not imported here, not even for type checking: fastpath imports this module
@@ -64,8 +64,8 @@ def fixpoint(ev: Any, members: list, clauses: list, store: dict, variants: list)
                     grew = True
                     rel = store[m]
                     rel.tuples |= d
-                    rel._idx.clear()
-                rels[dk] = Rel(d)
+                    rel.grew()
+                rels[dk] = Rel(d) if d else EMPTY
             if not grew:
                 return
             new = {m: set() for m in members}
