@@ -14,13 +14,14 @@ from typing import Any
 import numpy as np
 
 from kintsugi.domains.predicators import common
+from kintsugi.domains.predicators import base as B
 from kintsugi.engine import State as EState
 
 #: the seeds the fixtures ship for every family
 FIXTURE_SEEDS = [0, 1, 2, 3, 4]
 
 
-def check_tasks_and_atoms(domain: common.PredicatorsDomain, engine: Any, world: ModuleType, seed: int) -> None:
+def check_tasks_and_atoms(domain: B.PredicatorsDomain, engine: Any, world: ModuleType, seed: int) -> None:
     """The 50 test tasks of ``seed`` describe as the fixture does, and their initial atoms
     equal the fixture's: by the domain's description, by ``world.atoms`` on the fixture's
     own state, and by the KB."""
@@ -34,10 +35,10 @@ def check_tasks_and_atoms(domain: common.PredicatorsDomain, engine: Any, world: 
         assert d["init_atoms"] == fx["init_atoms"][k], (seed, k)
         assert world.atoms(common.feature_dicts(domain.model.state_from_json(fx["tasks"][k]))) == fx["init_atoms"][k], (seed, k)
         task = domain.task_of(spec)
-        assert common.kb_atoms(engine, domain.model, task.init, task.goal) == fx["init_atoms"][k], (seed, k)
+        assert B.kb_atoms(engine, domain.model, task.init, task.goal) == fx["init_atoms"][k], (seed, k)
 
 
-def check_transitions(domain: common.PredicatorsDomain, engine: Any, seed: int) -> list[tuple[common.State, np.ndarray]]:
+def check_transitions(domain: B.PredicatorsDomain, engine: Any, seed: int) -> list[tuple[common.State, np.ndarray]]:
     """Every fixture transition of ``seed`` (50 of them) reproduced to 1e-9, with the KB's
     predicates equal to the Python ones on both states. Returns the ``(state, action)`` pairs
     whose transition changed the state, for the caller's own coverage check."""
@@ -57,11 +58,11 @@ def check_transitions(domain: common.PredicatorsDomain, engine: Any, seed: int) 
             changed.append((s, action))
         # the KB's predicates agree with the Python ones on every state the fixture shows
         for st in (s, want):
-            assert common.kb_atoms(engine, model, st) == model.abstract(st)
+            assert B.kb_atoms(engine, model, st) == model.abstract(st)
     return changed
 
 
-def check_kb_atoms_along_kb_rollouts(domain: common.PredicatorsDomain, engine: Any, bank: str = "seed:2", episodes: int = 4, steps: int = 40) -> int:
+def check_kb_atoms_along_kb_rollouts(domain: B.PredicatorsDomain, engine: Any, bank: str = "seed:2", episodes: int = 4, steps: int = 40) -> int:
     """Beyond the fixture states: the KB's predicates equal the Python ones on every state
     the KB policy itself visits on the first ``episodes`` tasks of ``bank``, and each of those
     episodes ends solved. Returns the number of states checked."""
@@ -70,14 +71,14 @@ def check_kb_atoms_along_kb_rollouts(domain: common.PredicatorsDomain, engine: A
         env = domain.make_env(spec)
         obs, prev = env.reset(), ()
         for _ in range(steps):
-            assert common.kb_atoms(engine, model, env.state) == model.abstract(env.state)
+            assert B.kb_atoms(engine, model, env.state) == model.abstract(env.state)
             seen += 1
             d = engine.decide(EState.of(obs.facts, prev), trace=False)
             r = env.execute(d.calls)
             obs, prev = r.observation, d.fields
             if r.done:
                 assert r.success, spec.episode_id
-                assert common.kb_atoms(engine, model, env.state) == model.abstract(env.state)
+                assert B.kb_atoms(engine, model, env.state) == model.abstract(env.state)
                 break
         else:
             raise AssertionError(f"{spec.episode_id}: not solved in {steps} steps")

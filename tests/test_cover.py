@@ -7,6 +7,7 @@ import pytest
 
 from kintsugi.domain import PrimitiveCall
 from kintsugi.domains.predicators import common as C
+from kintsugi.domains.predicators import base as B
 from kintsugi.domains.predicators.cover import CoverDomain, CoverModel
 from kintsugi.engine import Engine
 from kintsugi.errors import DomainError
@@ -78,12 +79,12 @@ def test_kb_predicates_equal_the_fixture_atoms(domain, engine, seed):
     fx = C.load_fixture("cover", seed)
     m = domain.model
     for k, (task, atoms) in enumerate(zip(domain.tasks("test", seed), fx["init_atoms"])):
-        assert C.kb_atoms(engine, m, task.init, task.goal) == atoms, f"seed {seed} task {k}"
+        assert B.kb_atoms(engine, m, task.init, task.goal) == atoms, f"seed {seed} task {k}"
     covered = 0
     for tr in _transitions(fx):
         for key in ("state", "next_state"):
             s = m.state_from_json(tr[key])
-            assert C.kb_atoms(engine, m, s) == m.abstract(s)
+            assert B.kb_atoms(engine, m, s) == m.abstract(s)
             covered += any(a.startswith("Covers") for a in m.abstract(s))
     assert covered > 0  # the transition states include covered targets
 

@@ -10,6 +10,7 @@ import pytest
 
 from kintsugi.domain import EpisodeSpec, PrimitiveCall
 from kintsugi.domains.predicators import common as C
+from kintsugi.domains.predicators import base as B
 from kintsugi.errors import EXIT_DOMAIN_ERROR, DomainError
 
 BOX = C.ObjectType("box", ("x", "wet"))
@@ -52,7 +53,7 @@ class ToyModel(C.EnvModel):
         return np.array([0.95 if c.name == "smash" else (0.25 if c.args[0] == 0 else 0.75)], dtype=np.float32)
 
 
-class ToyDomain(C.PredicatorsDomain):
+class ToyDomain(B.PredicatorsDomain):
     name = "toy"
     model = ToyModel()
     horizon = 3

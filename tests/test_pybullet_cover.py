@@ -11,6 +11,7 @@ import pytest
 
 from kintsugi.domain import PrimitiveCall
 from kintsugi.domains.predicators import common as C
+from kintsugi.domains.predicators import base as B
 from kintsugi.errors import EXIT_DOMAIN_ERROR, DomainError
 
 pytest.importorskip("pybullet")
@@ -64,7 +65,7 @@ def test_abstract_tasks_equal_the_fixture(domain, engine, seed):
         assert task.init.to_json()["objects"] == ft["objects"] == cover[k].init.to_json()["objects"], f"task {k}"
         assert [str(a) for a in task.goal] == ft["goal"]
         assert domain.model.abstract(task.init) == atoms
-        assert C.kb_atoms(engine, domain.model, task.init, task.goal) == atoms
+        assert B.kb_atoms(engine, domain.model, task.init, task.goal) == atoms
         hand = float(task.init.get("robby", "hand"))
         want = (1.35, hand, 0.65)
         for q in (task.init.extra_value("simulator_state"), ft["simulator_state"]):
@@ -85,7 +86,7 @@ def test_fixture_observations_agree_with_the_model(domain, engine):
         for key in ("state", "next_state"):
             s = domain.model.state_from_json(tr[key])
             atoms = domain.model.abstract(s)
-            assert C.kb_atoms(engine, domain.model, s) == atoms
+            assert B.kb_atoms(engine, domain.model, s) == atoms
             held_seen |= {a for a in atoms if a.startswith("Holding")}
             x, hand, z = _tool(s.extra_value("simulator_state"))
             assert abs(x - float(s.get("robby", "pose_x"))) < 1e-3 and abs(z - float(s.get("robby", "pose_z"))) < 1e-3

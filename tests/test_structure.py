@@ -202,7 +202,7 @@ def test_the_domains_readme_lists_every_domain():
 #: a domain imports the engine, its own package and what its family shares; the only edge
 #: between two domains: pybullet_cover reuses cover's model, predicates and tasks
 KNOWN_CROSS_DOMAIN = ["kintsugi.domains.predicators.pybullet_cover -> kintsugi.domains.predicators.cover"]
-SHARED_DOMAIN_MODULES = ("kintsugi.domains.predicators.common",)
+SHARED_DOMAIN_MODULES = ("kintsugi.domains.predicators.common", "kintsugi.domains.predicators.base")
 
 
 def test_domains_import_no_other_domain_nor_the_harness_or_the_cli():

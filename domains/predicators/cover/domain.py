@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from ..common import PredicatorsDomain
+from ..base import PredicatorsDomain
 from .env import CoverModel
 
 HORIZON = 100

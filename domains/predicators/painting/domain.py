@@ -4,7 +4,7 @@ predicates of :mod:`.env`); default KB ``kb/predicators/painting/painting.kb``."
 
 from __future__ import annotations
 
-from ..common import PredicatorsDomain
+from ..base import PredicatorsDomain
 from .env import HORIZON, PaintingModel
 
 

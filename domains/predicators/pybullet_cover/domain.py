@@ -4,7 +4,7 @@ the Panda's initial joints; horizon 1000; success = every goal atom holds in the
 
 from __future__ import annotations
 
-from ..common import PredicatorsDomain
+from ..base import PredicatorsDomain
 from .env import PyBulletCoverEnv, PyBulletCoverModel
 
 HORIZON = 1000

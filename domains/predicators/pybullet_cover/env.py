@@ -14,7 +14,8 @@ import numpy as np
 
 from kintsugi.domain import PrimitiveCall
 
-from ..common import ActionSpace, PredicatorsEnv, State, Task
+from ..base import PredicatorsEnv
+from ..common import ActionSpace, State, Task
 from ..cover.env import CoverModel, hand_regions
 from . import sim, skills
 
