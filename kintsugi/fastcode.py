@@ -15,7 +15,7 @@ from __future__ import annotations
 from typing import Any
 
 from . import ir
-from .fastplan import Plan, _agg_vars
+from .fastplan import INT_MAX, INT_MIN, Plan, _agg_vars
 
 
 class NoCode(Exception):
@@ -56,6 +56,14 @@ class _Writer:
         self.emit(f"if {name} is None: {name} = ev.rel({key!r}).{what}")
         return name
 
+    def _atomic(self, code: str) -> str:
+        """``code`` itself when it is a name or a constant, else a temporary holding its value."""
+        if code.isidentifier() or (code.startswith("K[") and code[2:-1].isdigit()):
+            return code
+        t = self.tmp()
+        self.emit(f"{t} = {code}")
+        return t
+
     def const(self, v: Any) -> str:
         self.consts.append(v)
         return f"K[{len(self.consts) - 1}]"
@@ -76,7 +84,15 @@ class _Writer:
             return code, False
         if isinstance(t, ir.BinOp):
             (a, _), (b, _) = self.expr(t.left, bound), self.expr(t.right, bound)
-            return f"_arith({t.op!r}, {a}, {b})", True
+            if t.op not in ("+", "-", "*"):
+                return f"_arith({t.op!r}, {a}, {b})", True
+            # `+ - *` inline into a temporary (operands evaluated once, in the same order as
+            # _arith's arguments): None unless both are integers, outside 32 bits unsupported
+            a, b = self._atomic(a), self._atomic(b)
+            r = self.tmp()
+            self.emit(f"{r} = {a} {t.op} {b} if type({a}) is int and type({b}) is int else None")
+            self.emit(f"if {r} is not None and not {INT_MIN} <= {r} <= {INT_MAX}: _ovf()")
+            return r, True
         if isinstance(t, ir.Neg):
             a, _ = self.expr(t.term, bound)
             return f"_neg({a})", True

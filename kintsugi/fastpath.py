@@ -44,7 +44,7 @@ from .compiler import CClause
 from .fastcode import NoCode, compile_clause
 from .facts import symbol_to_fact
 from .fastrec import delta_variants, fixpoint
-from .fastplan import CAND, EMPTY, INF, SUP, Env, Plan, Rel, Text, Unsupported, _aggval, _arith, _cmp, _const, _int, _less, _lvars, from_symbol, order_key, state_value, term_fn, to_symbol
+from .fastplan import CAND, EMPTY, INF, INT_MAX, SUP, Env, Plan, Rel, Text, Unsupported, _aggval, _arith, _cmp, _const, _int, _less, _lvars, from_symbol, order_key, state_value, term_fn, to_symbol
 from .proof import Model
 
 __all__ = ["FastPath", "FastModel", "Evaluation", "Unsupported", "Text", "SUP", "order_key"]
@@ -71,7 +71,11 @@ def _neg(v: Any) -> Any:
     raise Unsupported("classical negation of a term")
 
 
-HELPERS = {"_aggval": _aggval, "_arith": _arith, "_cmp": _cmp, "_const": _const, "_func": _func, "_neg": _neg}
+def _ovf() -> None:
+    _int(INT_MAX + 1)  # raises Unsupported, as _arith does for an integer outside 32 bits
+
+
+HELPERS = {"_ovf": _ovf, "_aggval": _aggval, "_arith": _arith, "_cmp": _cmp, "_const": _const, "_func": _func, "_neg": _neg}
 
 
 class _Clause:
