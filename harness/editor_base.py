@@ -17,6 +17,10 @@ from kintsugi.errors import KintsugiError
 from .sandbox import Sandbox
 
 
+#: what a model editor hands on when the model ends its turns without submit_diff
+NO_DIFF = "no diff submitted within the turn limit"
+
+
 class EditorError(KintsugiError):
     exit_code = 1
 

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .editor_base import Editor, EditorError, Round
+from .editor_base import NO_DIFF, Editor, EditorError, Round
 from .sandbox import TOOLS
 
 __all__ = ["Editor", "EditorError", "LiteLLMEditor", "ReplayEditor", "Round", "SYSTEM_PROMPT", "make_editor"]
@@ -210,7 +210,7 @@ class LiteLLMEditor(Editor):
                     return diff if isinstance(diff, (dict, str)) else json.dumps(diff)
                 out = rnd.sandbox.call(name, args, {"run_verifier": rnd.run_verifier, "submit_diff": lambda **_: "unreachable"})
                 messages.append({"role": "tool", "tool_call_id": tc.id, "content": out})
-        return "no diff submitted within the turn limit"
+        return NO_DIFF
 
 
 def make_editor(spec: str, *, api_base: str | None = None, timeout: float | None = None, max_turns: int | None = None) -> Editor:

@@ -22,7 +22,7 @@ from kintsugi.syntax import format_kb
 from kintsugi.domain import BankOptions
 from kintsugi.verifier import Bank, Verifier, guard_heldout, measure
 
-from .editor_base import Editor, EditorError, Round
+from .editor_base import NO_DIFF, Editor, EditorError, Round
 from .evidence import FILE_NAME as POINTS_FILE, failure_points, write_points
 from .export import export_markdown
 from .sandbox import Sandbox
@@ -143,6 +143,8 @@ def evolve(
         try:
             diff = parse_diff(proposal if isinstance(proposal, (str, dict)) else json.dumps(proposal))
         except DiffError as e:
+            if proposal == NO_DIFF:  # say so, not "not valid JSON"
+                e = DiffError(f"no KBDiff: no submit_diff call within the turn limit ({getattr(editor, 'max_turns', '?')} model turns); end each round with submit_diff")
             base = load_kb(box.kb_path)
             ledger.init_head(name, kb_sha(base), format_kb(base))
             pid = ledger.record(

@@ -185,3 +185,12 @@ def test_make_editor_specs(tmp_path):
     assert make_editor("litellm:ollama/llama3").model == "ollama/llama3"
     with pytest.raises(Exception):
         make_editor("gpt-4o")
+
+
+def test_no_submit_diff_within_the_turn_limit_is_said_so(tmp_path):
+    editor = LiteLLMEditor("gpt-4o-mini", mock_turns=[{"content": "thinking"}] * 4, max_turns=2)
+    res = run(tmp_path, editor, rounds=2)
+    assert [r.decision for r in res.rounds] == ["apply_failed"] * 2
+    p = Ledger(tmp_path / "run/ledger.sqlite").proposals()[0]
+    assert p["diff"] == {"raw": "no diff submitted within the turn limit"} and p["message"].startswith("no KBDiff: no submit_diff call within the turn limit (2 model turns)")
+    assert "no KBDiff" in editor.transcripts[1][1]["content"]  # the next round is told, not "not valid JSON"

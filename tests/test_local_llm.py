@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from kintsugi.harness.editor_base import NO_DIFF
 from kintsugi.harness.local_model import LocalServer, missing_modules
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,6 +54,8 @@ def check_ledger(tmp_path, res, rounds):
     for p in props:
         if "raw" in p["diff"]:  # not a KBDiff: classified with the applier's message, not a crash
             assert p["decision"] == "apply_failed" and p["message"]
+            if p["diff"]["raw"] == NO_DIFF:
+                assert p["message"].startswith("no KBDiff")
     return props
 
 
