@@ -9,7 +9,7 @@ What it evaluates is the compiled program itself (the logical clauses of
 :class:`kintsugi.compiler.Program`, not the KB source), with clingo's semantics:
 
 * a predicate is computed the first time something reads it, one strongly connected
-  component at a time (a naive fixpoint inside a recursive component);
+  component at a time (a recursive component by semi-naive rounds, :mod:`kintsugi.fastrec`);
 * predicates that read no S0 fact and no previous-step field (task tables, ontology,
   ``k_rank``) are computed once per engine and shared by every decision;
 * ``k_fires`` is computed per candidate, and the winner by trying candidates in rank
@@ -19,7 +19,8 @@ What it evaluates is the compiled program itself (the logical clauses of
 * decide on change: a component that reads state is memoised on the exact contents of
   the S0 and previous-step relations it reads, transitively (its atoms are a function
   of those, the program being stratified), so a step pays only for the components whose
-  inputs changed; bounded (``MEMO_SIZE`` entries, then cleared);
+  inputs changed; bounded (``MEMO_SIZE`` entries, then cleared); a component whose memo
+  rarely hits (inputs that change every step) is not memoised for a while, then probed again;
 * clause bodies run as generated Python functions (:mod:`kintsugi.fastcode`), or as
   interpreted plans (:mod:`kintsugi.fastplan`) for the few shapes it does not write;
 * values follow clingo: ``/`` truncates toward zero, ``\\`` takes the sign of the
