@@ -1,0 +1,116 @@
+"""The fast path's model view: a :class:`kintsugi.matching.Model` over an evaluation.
+
+:class:`FastModel` has the same ``lookup``/``holds``/``args`` and a read-only
+``ctl.symbolic_atoms`` as a clingo model, so the engine selects the winner, binds the skill
+and builds the proof with the code it uses on clingo; atoms are computed on demand by the
+:class:`kintsugi.fastpath.Evaluation` behind it, and their clingo symbols are made once per
+engine. ``facts`` gives a relation's atoms as state facts directly (the next-step fields).
+"""
+
+from __future__ import annotations
+
+import weakref
+from typing import Any
+
+import clingo
+
+from .facts import symbol_to_fact
+from .fastplan import EMPTY, from_symbol, order_key, to_symbol
+from .proof import Model
+
+# the evaluation behind a model is kintsugi.fastpath's Evaluation; it is not imported here,
+# not even for type checking: fastpath imports this module
+SYMBOLS_SIZE = 100_000  # atoms whose clingo symbols (or facts) are kept per engine (all cleared when full)
+
+
+class _Atom:
+    __slots__ = ("symbol",)
+    is_fact = True
+    is_external = False
+
+    def __init__(self, symbol: clingo.Symbol) -> None:
+        self.symbol = symbol
+
+
+class _SymbolicAtoms:
+    """The part of ``clingo.SymbolicAtoms`` a model reader uses, over the fast path's atoms."""
+
+    def __init__(self, model: "FastModel") -> None:
+        self._m = weakref.proxy(model)  # no reference cycle: a model is freed when dropped
+
+    def by_signature(self, name: str, arity: int, positive: bool = True):
+        return [_Atom(s) for s in self._m._by_signature(name, arity)] if positive else []
+
+    def __getitem__(self, sym: clingo.Symbol):
+        return _Atom(sym) if self._m.holds(sym) else None
+
+    def __contains__(self, sym: clingo.Symbol) -> bool:
+        return self._m.holds(sym)
+
+
+class _Ctl:
+    def __init__(self, model: "FastModel") -> None:
+        self.symbolic_atoms = _SymbolicAtoms(model)
+
+
+def _first(pair: tuple) -> Any:
+    return pair[0]
+
+
+class FastModel(Model):
+    """:class:`kintsugi.proof.Model` over a fast-path evaluation (atoms computed on demand)."""
+
+    def __init__(self, ev: Any, inputs: set[str]):
+        super().__init__(_Ctl(self), inputs)
+        self.ev = ev
+
+    def _by_signature(self, pred: str, arity: int) -> list[clingo.Symbol]:
+        key = (pred, arity)
+        out = self._sig.get(key)
+        if out is None:
+            rel = self.ev.rel(key)
+            out = rel.syms  # a memoised relation keeps its symbols from step to step
+            if out is None:
+                if arity == 0:
+                    out = [clingo.Function(pred)] if rel.tuples else []
+                else:
+                    # (clingo order key, symbol) per atom, kept by the engine: atoms repeat
+                    # from step to step and building a symbol goes through clingo's C API
+                    known = self.ev.fp.symbols
+                    if len(known) > SYMBOLS_SIZE:
+                        known.clear()
+                    rows = []
+                    for t in rel.tuples:
+                        got = known.get((pred, t))
+                        if got is None:
+                            got = known[(pred, t)] = (tuple([order_key(v) for v in t]), clingo.Function(pred, [to_symbol(v) for v in t]))
+                        rows.append(got)
+                    rows.sort(key=_first)
+                    out = [r[1] for r in rows]
+                if rel is not EMPTY:
+                    rel.syms = out
+            self._sig[key] = out
+        return out
+
+    def facts(self, pred: str, arity: int) -> list[tuple]:
+        """The atoms of ``pred/arity`` as state facts (``symbol_to_fact`` of each symbol, kept
+        per engine), in no particular order: what the engine persists as next-step fields."""
+        rel = self.ev.rel((pred, arity))
+        if not rel.tuples:
+            return []
+        known = self.ev.fp.facts
+        if len(known) > SYMBOLS_SIZE:
+            known.clear()
+        out = []
+        for t in rel.tuples:
+            f = known.get((pred, t))
+            if f is None:
+                f = known[(pred, t)] = symbol_to_fact(clingo.Function(pred, [to_symbol(v) for v in t]))
+            out.append(f)
+        return out
+
+    def holds(self, sym: clingo.Symbol) -> bool:
+        if sym.type != clingo.SymbolType.Function or not sym.positive:
+            return False
+        args = tuple(from_symbol(a) for a in sym.arguments)
+        return args in self.ev.rel((sym.name, len(args))).tuples
