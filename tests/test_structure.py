@@ -223,3 +223,16 @@ def test_domains_import_no_other_domain_nor_the_harness_or_the_cli():
                 cross.add(f"{owner(m)} -> {owner(d)}")
     assert app == []
     assert sorted(cross) == KNOWN_CROSS_DOMAIN
+
+
+# ------------------------------------------------------------------ module size
+
+#: a module longer than this is split at a seam (issue 18: "no module over about 600 lines")
+MAX_MODULE_LINES = 650
+
+
+def test_no_module_is_over_the_size_limit():
+    packages = [ROOT / "kintsugi", ROOT / "harness", ROOT / "domains"]
+    sizes = {str(p.relative_to(ROOT)): len(p.read_text(encoding="utf-8").splitlines()) for d in packages for p in d.rglob("*.py")}
+    assert sizes, "no module found"
+    assert {k: n for k, n in sizes.items() if n > MAX_MODULE_LINES} == {}
