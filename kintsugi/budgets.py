@@ -75,8 +75,26 @@ def _data_bytes() -> int:
         return int(f.read().split()[5]) * _PAGE
 
 
+#: how long a reading of the data size serves the caps of later decisions (seconds): reading
+#: /proc/self/statm costs more than a cached decision. A cap set from a reading this old is
+#: short by what the process allocated since (small beside ``grounding_mb``)
+DATA_READING_S = 0.25
+_reading: list = [-1.0, 0]  # [monotonic time of the reading, bytes]
+
+
+def _data_bytes_recent() -> int:
+    now = time.monotonic()
+    if now - _reading[0] > DATA_READING_S:
+        _reading[1] = _data_bytes()
+        _reading[0] = now
+    return _reading[1]
+
+
+_CAN_LIMIT = os.path.exists("/proc/self/statm") and hasattr(resource, "RLIMIT_DATA")
+
+
 def _can_limit() -> bool:
-    return os.path.exists("/proc/self/statm") and hasattr(resource, "RLIMIT_DATA")
+    return _CAN_LIMIT
 
 
 class _Timeout(BaseException):
@@ -168,6 +186,7 @@ def _reset_after_fork() -> None:
     global _DOG, _OWNER
     _DOG = _Watchdog()
     _OWNER = None
+    _reading[0] = -1.0
 
 
 if hasattr(os, "register_at_fork"):
@@ -180,7 +199,7 @@ def call_guarded(engine: "Engine", budgets: Budgets | None, fn: Callable[[], T],
     After a BudgetError the engine may hold half-built caches: build a fresh one. The data
     limit is per process, so one decision at a time is guarded: a decision that another
     thread starts meanwhile runs unguarded."""
-    if budgets is None or (budgets.grounding_s is None and budgets.grounding_mb is None) or not _can_limit():
+    if budgets is None or (budgets.grounding_s is None and budgets.grounding_mb is None) or not _CAN_LIMIT:
         return fn()
     global _OWNER
     me = threading.get_ident()
@@ -202,7 +221,7 @@ _OWNER: int | None = None
 def _guarded(engine: "Engine", budgets: Budgets, fn: Callable[[], T], what: str) -> T:
     soft, hard = resource.getrlimit(resource.RLIMIT_DATA)
     if budgets.grounding_mb is not None:
-        cap = _data_bytes() + int(budgets.grounding_mb) * 2**20
+        cap = _data_bytes_recent() + int(budgets.grounding_mb) * 2**20
         if hard != resource.RLIM_INFINITY:
             cap = min(cap, hard)
         if soft == resource.RLIM_INFINITY or cap < soft:

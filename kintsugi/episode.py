@@ -10,6 +10,7 @@ Banks of episodes (a process pool or Ray) are :mod:`kintsugi.backends` and
 
 from __future__ import annotations
 
+import gc
 import json
 import time
 from dataclasses import asdict, dataclass, field
@@ -49,6 +50,28 @@ class EpisodeRecord:
         return d
 
 
+#: every this many episodes of a process, the heap is collected in full before the episode
+#: and what survives is frozen (:func:`gc.freeze`); between refreshes each episode freezes
+#: what is alive at its start. The collector's full passes then scan only what the current
+#: episode allocated, not the simulator's and the engine's long-lived objects (they were
+#: about 4% of a MetaWorld KB episode). Cyclic garbage frozen meanwhile is freed at the next
+#: refresh, so memory stays bounded over a long bank. 0 leaves the collector alone.
+GC_REFRESH_EPISODES = 50
+_episodes_since_refresh = [0]
+
+
+def _settle_heap() -> None:
+    if GC_REFRESH_EPISODES <= 0 or not gc.isenabled():
+        return
+    n = _episodes_since_refresh[0]
+    if n == 0 or n >= GC_REFRESH_EPISODES:
+        gc.unfreeze()
+        gc.collect()
+        n = 0
+    gc.freeze()
+    _episodes_since_refresh[0] = n + 1
+
+
 def run_episode(
     engine: Engine,
     domain: Domain,
@@ -63,6 +86,7 @@ def run_episode(
     when the episode fails (or always, with ``save_traces="all"``) and ``keep_log`` is set,
     every step is decided again with its proof trace (and why-not on the last state)."""
     t0 = time.perf_counter()
+    _settle_heap()
     engine_s = env_s = 0.0
     steps: list[tuple[State, dict]] = []
     rec = EpisodeRecord(spec.episode_id, spec.family, False, 0)

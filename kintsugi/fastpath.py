@@ -43,6 +43,7 @@ from .compiler import CClause
 from .fastcode import NoCode, compile_clause
 from .fastmodel import FastModel
 from .fastrec import delta_variants, fixpoint
+from .fastsplit import split_clauses
 from .fastplan import CAND, EMPTY, INT_MAX, SUP, Env, Plan, Rel, Text, Unsupported, _aggval, _arith, _cmp, _const, _int, _lvars, order_key, state_value, term_fn
 
 __all__ = ["FastPath", "FastModel", "Evaluation", "Unsupported", "Text", "SUP", "order_key"]
@@ -132,9 +133,7 @@ class FastPath:
         self.prev_inputs = {("prev:" + n, len(engine.checked.signatures[n].types)) for n in engine.field_keys}
         self.clauses: dict[tuple, list[_Clause]] = {}
         self.cand_clauses: dict[int, list[_Clause]] = {}
-        for c in prog.clauses:
-            if not c.logical:
-                continue
+        for c in split_clauses([c for c in prog.clauses if c.logical], self.inputs):
             if c.head.pred == "k_fires" and isinstance(c.head.args[0], ir.Int):
                 self.cand_clauses.setdefault(c.head.args[0].value, []).append(_Clause(c))
             elif c.head.pred == "k_fires":
