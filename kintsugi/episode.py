@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gc
 import json
+import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -50,26 +51,42 @@ class EpisodeRecord:
         return d
 
 
-#: every this many episodes of a process, the heap is collected in full before the episode
-#: and what survives is frozen (:func:`gc.freeze`); between refreshes each episode freezes
-#: what is alive at its start. The collector's full passes then scan only what the current
-#: episode allocated, not the simulator's and the engine's long-lived objects (they were
-#: about 4% of a MetaWorld KB episode). Cyclic garbage frozen meanwhile is freed at the next
-#: refresh, so memory stays bounded over a long bank. 0 leaves the collector alone.
-GC_REFRESH_EPISODES = 50
-_episodes_since_refresh = [0]
+#: the heap is frozen (:func:`gc.freeze`) at the start of every episode, so the collector's
+#: full passes scan only what the current episode allocated, not the simulator's and the
+#: engine's long-lived objects (those passes were about 4% of a MetaWorld KB episode). When
+#: the process's resident memory has grown by this factor since the last refresh, the heap
+#: is unfrozen and collected in full first: cyclic garbage frozen meanwhile is freed then,
+#: so memory stays within this factor of the last refresh. 0 leaves the collector alone.
+GC_REFRESH_GROWTH = 1.5
+_resident_at_refresh = [0]
+
+
+def _resident() -> int:
+    """Resident memory (bytes; pages of /proc/self/statm, else the peak from getrusage)."""
+    try:
+        with open("/proc/self/statm", "rb") as f:
+            return int(f.read().split()[1]) * _PAGE
+    except (OSError, ValueError, IndexError):
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+_PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
 
 def _settle_heap() -> None:
-    if GC_REFRESH_EPISODES <= 0 or not gc.isenabled():
+    if GC_REFRESH_GROWTH <= 0 or not gc.isenabled():
         return
-    n = _episodes_since_refresh[0]
-    if n == 0 or n >= GC_REFRESH_EPISODES:
+    now = _resident()
+    base = _resident_at_refresh[0]
+    if base == 0:
+        _resident_at_refresh[0] = now
+    elif now > base * GC_REFRESH_GROWTH:
         gc.unfreeze()
         gc.collect()
-        n = 0
+        _resident_at_refresh[0] = _resident()
     gc.freeze()
-    _episodes_since_refresh[0] = n + 1
 
 
 def run_episode(
