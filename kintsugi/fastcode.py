@@ -238,14 +238,7 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
         w.emit("for _once in ONCE:")
         w.depth += 1
         literals(order, inner_bound, None)
-        parts = [w.expr(t, inner_bound) for t in agg.terms]
-        tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
-        if any(p[1] for p in parts):
-            t = w.tmp()
-            w.emit(f"{t} = {tup}")
-            w.emit(f"if None not in {t}: {elems}.add({t})")
-        else:
-            w.emit(f"{elems}.add({tup})")
+        _emit_collect(w, [w.expr(t, inner_bound) for t in agg.terms], f"{elems}.add")
         w.depth = depth
         val = w.tmp()
         w.emit(f"{val} = _aggval({agg.fn!r}, {elems})")
@@ -263,14 +256,7 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
     w.emit("for _once in ONCE:")
     w.depth += 1
     literals(body_order, bound, delta_at)
-    parts = [w.expr(a, bound) for a in head.args]
-    tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
-    if any(p[1] for p in parts):
-        t = w.tmp()
-        w.emit(f"{t} = {tup}")
-        w.emit(f"if None not in {t}: out.append({t})")
-    else:
-        w.emit(f"out.append({tup})")
+    _emit_collect(w, [w.expr(a, bound) for a in head.args], "out.append")
     pre = "".join(f"    {name} = None\n" for name in w.cached)
     src = "def clause(ev):\n    out = []\n" + pre + "\n".join(w.lines) + "\n    return out\n"
     scope = dict(helpers)
@@ -280,3 +266,15 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
     fn = scope["clause"]
     fn.source = src
     return fn
+
+
+def _emit_collect(w, parts: list, into: str) -> None:
+    """Emit ``into(tuple)`` for the tuple of ``parts`` ((code, may_be_none) pairs), skipping
+    a tuple with an undefined (None) entry when any part may be one."""
+    tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
+    if any(p[1] for p in parts):
+        t = w.tmp()
+        w.emit(f"{t} = {tup}")
+        w.emit(f"if None not in {t}: {into}({t})")
+    else:
+        w.emit(f"{into}({tup})")
