@@ -189,8 +189,22 @@ class _Scheduler:
         self.left = len(specs)
         self.on_record, self.on_start = on_record, on_start
 
-    def take(self) -> int | None:
-        return self.queue.popleft() if self.queue else None
+    def take(self, last: str | None = None, others: frozenset = frozenset()) -> int | None:
+        """The next episode for a worker whose last episode was of family ``last``: the next
+        one of that family, else the next of a family no other worker is on (``others``),
+        else the next. A worker that stays on one family pays its per-process set-up once
+        (MetaWorld builds a task's model once per process); the records do not depend on
+        which worker ran an episode."""
+        if not self.queue:
+            return None
+        for want in ((lambda f: f == last) if last is not None else None, (lambda f: f not in others) if others else None):
+            if want is None:
+                continue
+            for n, idx in enumerate(self.queue):
+                if want(self.specs[idx].family):
+                    del self.queue[n]
+                    return idx
+        return self.queue.popleft()
 
     def started(self, idx: int, pid: int) -> None:
         self.attempts[idx] += 1
@@ -296,6 +310,8 @@ class _Proc:
         child.close()
         self.task: tuple[int, float] | None = None
         self.count = 0
+        #: family of the last episode sent (a new process has none)
+        self.family: str | None = None
 
     def stop(self, kill: bool = False) -> None:
         if kill and self.proc.is_alive():
@@ -341,9 +357,10 @@ def _run_local(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, engine,
         while sched.left:
             for i, p in enumerate(procs):
                 if p.task is None and sched.queue:
-                    idx = sched.take()
+                    idx = sched.take(p.family, frozenset(q.family for q in procs if q is not p and q.family is not None))
                     p.conn.send(sched.specs[idx])
                     p.task = (idx, time.monotonic())
+                    p.family = sched.specs[idx].family
                     sched.started(idx, p.proc.pid)
             busy = [p for p in procs if p.task is not None]
             if not busy:  # pragma: no cover - left > 0 means something is queued or running
@@ -423,7 +440,7 @@ def _run_ray(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, t0) -> No
         except (RayActorError, RayTaskError, GetTimeoutError) as e:
             raise DomainError(f"a Ray worker could not start: {e}") from None
         sched.stats.worker_pids.append(pid)
-        return {"actor": a, "pid": pid, "ref": None, "task": None, "count": 0}
+        return {"actor": a, "pid": pid, "ref": None, "task": None, "count": 0, "family": None}
 
     slots: list[dict] = []
     try:
@@ -433,9 +450,10 @@ def _run_ray(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, t0) -> No
         while sched.left:
             for s in slots:
                 if s["task"] is None and sched.queue:
-                    idx = sched.take()
+                    idx = sched.take(s["family"], frozenset(o["family"] for o in slots if o is not s and o["family"] is not None))
                     s["ref"] = s["actor"].run_timed.remote(sched.specs[idx])
                     s["task"] = (idx, time.monotonic())
+                    s["family"] = sched.specs[idx].family
                     sched.started(idx, s["pid"])
             busy = [s for s in slots if s["task"] is not None]
             if not busy:  # pragma: no cover

@@ -95,3 +95,22 @@ def test_commands_that_run_banks_take_the_backend_options(command):
         pytest.skip(f"no {command} command in this tree")
     opts = {a.dest for a in sub.choices[command]._actions}
     assert {"backend", "ray_address", "grounding_budget", "grounding_mb", "episode_budget", "workers"} <= opts
+
+
+def test_scheduler_keeps_a_worker_on_its_family():
+    """A free worker gets the next episode of the family it last ran, else one of a family no
+    other worker is on, else the next: per-process set-up (a MetaWorld task's model) is paid
+    once per family, not once per worker and family."""
+    from kintsugi.backends import BackendConfig, RunStats, _Scheduler
+    from kintsugi.domain import EpisodeSpec
+
+    specs = [EpisodeSpec("d", "b", f"{fam}{i}", 10, fam) for fam in ("a", "b", "c") for i in range(3)]
+    sched = _Scheduler(BackendConfig(), specs, None, None, RunStats("local", 2))
+    first = sched.take()
+    second = sched.take(None, frozenset({"a"}))
+    assert (specs[first].episode_id, specs[second].episode_id) == ("a0", "b0")
+    assert specs[sched.take("a", frozenset({"b"}))].episode_id == "a1"
+    assert specs[sched.take("b", frozenset({"a"}))].episode_id == "b1"
+    assert [specs[sched.take("a", frozenset({"b"}))].episode_id for _ in range(2)] == ["a2", "c0"]
+    assert [specs[i].episode_id for i in sched.queue] == ["b2", "c1", "c2"]
+    assert specs[sched.take()].episode_id == "b2"
