@@ -9,6 +9,7 @@ from __future__ import annotations
 from . import ir
 from .check_tables import BUILTIN_DERIVED
 from .check_types import _body_deps
+from .graphs import components
 
 
 class StrataMixin:
@@ -28,49 +29,10 @@ class StrataMixin:
             for lit in op.eff:
                 if isinstance(lit, ir.AtomLit) and lit.atom.pred in self.clauses_of:
                     effect_deps.append((lit.atom.pred, True, lit))
-        index: dict[str, int] = {}
-        low: dict[str, int] = {}
-        stack: list[str] = []
-        on: set[str] = set()
         comp: dict[str, int] = {}
-        counter = [0]
-
-        def strong(v: str) -> None:
-            work = [(v, iter(edges.get(v, ())))]
-            index[v] = low[v] = counter[0]
-            counter[0] += 1
-            stack.append(v)
-            on.add(v)
-            while work:
-                node, it = work[-1]
-                advanced = False
-                for w, _neg, _lit in it:
-                    if w not in index:
-                        index[w] = low[w] = counter[0]
-                        counter[0] += 1
-                        stack.append(w)
-                        on.add(w)
-                        work.append((w, iter(edges.get(w, ()))))
-                        advanced = True
-                        break
-                    elif w in on:
-                        low[node] = min(low[node], index[w])
-                if advanced:
-                    continue
-                work.pop()
-                if work:
-                    low[work[-1][0]] = min(low[work[-1][0]], low[node])
-                if low[node] == index[node]:
-                    while True:
-                        w = stack.pop()
-                        on.discard(w)
-                        comp[w] = index[node]
-                        if w == node:
-                            break
-
-        for v in sorted(edges):
-            if v not in index:
-                strong(v)
+        for n, members in enumerate(components(sorted(edges), lambda v: (w for w, _neg, _lit in edges.get(v, ())))):
+            for w in members:
+                comp[w] = n
         for pred in sorted(edges):
             for w, neg, lit in edges[pred]:
                 if neg and comp.get(w) == comp.get(pred):

@@ -34,7 +34,6 @@ engine grounds that state with clingo instead.
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 
@@ -44,6 +43,7 @@ from .fastcode import NoCode, compile_clause
 from .fastmodel import FastModel
 from .fastrec import delta_variants, fixpoint
 from .fastsplit import split_clauses
+from .graphs import components
 from .fastplan import CAND, EMPTY, INT_MAX, SUP, Env, Plan, Rel, Text, Unsupported, _aggval, _arith, _cmp, _const, _int, _lvars, order_key, state_value, term_fn
 
 __all__ = ["FastPath", "FastModel", "Evaluation", "Unsupported", "Text", "SUP", "order_key"]
@@ -171,44 +171,12 @@ class FastPath:
     def _sccs(self) -> None:
         nodes = set(self.clauses) | {(CAND, i) for i in self.cand_clauses} | {("k_fires", 3)}
         graph = {n: {m for m in self._reads(n) if m in nodes} for n in nodes}
-        index: dict = {}
-        low: dict = {}
-        stack: list = []
-        on: set = set()
         self.scc: dict[tuple, frozenset] = {}
-        counter = [0]
-
-        def strong(v):  # Tarjan, iterative enough for KB-sized graphs
-            index[v] = low[v] = counter[0]
-            counter[0] += 1
-            stack.append(v)
-            on.add(v)
-            for w in sorted(graph[v], key=str):
-                if w not in index:
-                    strong(w)
-                    low[v] = min(low[v], low[w])
-                elif w in on:
-                    low[v] = min(low[v], index[w])
-            if low[v] == index[v]:
-                comp = set()
-                while True:
-                    w = stack.pop()
-                    on.discard(w)
-                    comp.add(w)
-                    if w == v:
-                        break
-                fz = frozenset(comp)
-                for w in comp:
-                    self.scc[w] = fz
-
-        limit = sys.getrecursionlimit()
-        sys.setrecursionlimit(max(limit, 10 * len(nodes) + 1000))
-        try:
-            for n in sorted(nodes, key=str):
-                if n not in index:
-                    strong(n)
-        finally:
-            sys.setrecursionlimit(limit)
+        comps = components(sorted(nodes, key=str), lambda v: sorted(graph[v], key=str))
+        for members in comps:
+            fz = frozenset(members)
+            for w in members:
+                self.scc[w] = fz
         for comp in set(self.scc.values()):
             rec = len(comp) > 1 or any(n in graph[n] for n in comp)
             if not rec:
@@ -231,30 +199,20 @@ class FastPath:
         # the S0 / previous-step relations each node reads, transitively: a dynamic
         # component's atoms are a function of exactly these (the program is stratified)
         self.inputs_of: dict[tuple, tuple] = {}
-        memo: dict[frozenset, frozenset] = {}
-
-        def ins(comp: frozenset) -> frozenset:
-            got = memo.get(comp)
-            if got is None:
-                out: set = set()
-                for n in comp:
-                    for m in graph[n] | self._reads(n):
-                        if m in self.inputs or m[0].startswith("prev:"):
-                            out.add(m)
-                        elif m in graph and m not in comp:
-                            out |= ins(self.scc[m])
-                got = memo[comp] = frozenset(out)
-            return got
-
-        limit = sys.getrecursionlimit()
-        sys.setrecursionlimit(max(limit, 10 * len(nodes) + 1000))
-        try:
-            for comp in set(self.scc.values()):
-                keys = tuple(sorted(ins(comp)))
-                for n in comp:
-                    self.inputs_of[n] = keys
-        finally:
-            sys.setrecursionlimit(limit)
+        inputs: dict[frozenset, frozenset] = {}
+        for members in comps:  # a component comes after every component it reads
+            comp = self.scc[members[0]]
+            out: set = set()
+            for n in comp:
+                for m in self._reads(n):
+                    if m in self.inputs or m[0].startswith("prev:"):
+                        out.add(m)
+                    elif m in graph and m not in comp:
+                        out |= inputs[self.scc[m]]
+            inputs[comp] = frozenset(out)
+            keys = tuple(sorted(out))
+            for n in comp:
+                self.inputs_of[n] = keys
 
     def kind(self, key: tuple) -> object:
         """How an evaluation gets relation ``key``: _STATIC, _SELECT, _FIRES, _DYNAMIC or _NONE."""

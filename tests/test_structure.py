@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from kintsugi.graphs import components
+
 ROOT = Path(__file__).resolve().parents[1]
 #: installed package -> repository folder (as setup.py maps them)
 ROOTS = {"kintsugi": "kintsugi", "kintsugi.domains": "domains", "kintsugi.harness": "harness", "kintsugi.grammar": "grammar"}
@@ -72,46 +74,8 @@ def f():
 
 
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
-    """Strongly connected components with more than one module (Tarjan, iterative)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    on, stack, out = set(), [], []
-    counter = 0
-    for root in sorted(graph):
-        if root in index:
-            continue
-        work = [(root, iter(sorted(graph[root])))]
-        index[root] = low[root] = counter
-        counter += 1
-        stack.append(root)
-        on.add(root)
-        while work:
-            v, it = work[-1]
-            for w in it:
-                if w not in index:
-                    index[w] = low[w] = counter
-                    counter += 1
-                    stack.append(w)
-                    on.add(w)
-                    work.append((w, iter(sorted(graph[w]))))
-                    break
-                if w in on:
-                    low[v] = min(low[v], index[w])
-            else:
-                work.pop()
-                if work:
-                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
-                if low[v] == index[v]:
-                    comp = []
-                    while True:
-                        w = stack.pop()
-                        on.discard(w)
-                        comp.append(w)
-                        if w == v:
-                            break
-                    if len(comp) > 1:
-                        out.append(sorted(comp))
-    return out
+    """Strongly connected components with more than one module."""
+    return [sorted(c) for c in components(sorted(graph), lambda v: sorted(graph[v])) if len(c) > 1]
 
 
 def test_the_walker_finds_a_cycle_when_there_is_one():
