@@ -69,10 +69,15 @@ UNLIMITED = Budgets(None, None, None)
 # ------------------------------------------------------------------ memory limit
 
 
+def statm_bytes(field: int) -> int:
+    """Field ``field`` of /proc/self/statm in bytes (1: resident, 5: data plus stack)."""
+    with open("/proc/self/statm", "rb") as f:
+        return int(f.read().split()[field]) * _PAGE
+
+
 def _data_bytes() -> int:
     """The process's data size as the kernel counts it for RLIMIT_DATA (plus its stack)."""
-    with open("/proc/self/statm", "rb") as f:
-        return int(f.read().split()[5]) * _PAGE
+    return statm_bytes(5)
 
 
 #: how long a reading of the data size serves the caps of later decisions (seconds): reading
@@ -91,10 +96,6 @@ def _data_bytes_recent() -> int:
 
 
 _CAN_LIMIT = os.path.exists("/proc/self/statm") and hasattr(resource, "RLIMIT_DATA")
-
-
-def _can_limit() -> bool:
-    return _CAN_LIMIT
 
 
 class _Timeout(BaseException):

@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import gc
 import json
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .budgets import DEFAULT_BUDGETS, Budgets, call_guarded
+from .budgets import DEFAULT_BUDGETS, Budgets, call_guarded, statm_bytes
 from .domain import Domain, EpisodeSpec
 from .engine import Engine, State
 from .errors import BudgetError, KintsugiError
@@ -64,15 +63,11 @@ _resident_at_refresh = [0]
 def _resident() -> int:
     """Resident memory (bytes; pages of /proc/self/statm, else the peak from getrusage)."""
     try:
-        with open("/proc/self/statm", "rb") as f:
-            return int(f.read().split()[1]) * _PAGE
+        return statm_bytes(1)
     except (OSError, ValueError, IndexError):
         import resource
 
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-
-
-_PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
 
 
 def _settle_heap() -> None:
