@@ -97,8 +97,11 @@ def run_episode(
     """Roll one episode out. Decisions are taken without proofs (the choice is the same);
     when the episode fails (or always, with ``save_traces="all"``) and ``keep_log`` is set,
     every step is decided again with its proof trace (and why-not on the last state)."""
-    t0 = time.perf_counter()
+    t0 = time.perf_counter()  # the record's wall time includes the heap's housekeeping
     _settle_heap()
+    # the episode wall budget does not: a full collection of a large inherited heap (a
+    # worker forked from a big process) can take a second before the episode starts
+    t_budget = time.perf_counter()
     engine_s = env_s = 0.0
     steps: list[tuple[State, dict]] = []
     rec = EpisodeRecord(spec.episode_id, spec.family, False, 0)
@@ -110,9 +113,9 @@ def run_episode(
         env_s += time.perf_counter() - t
         prev: tuple = ()
         for step in range(spec.horizon):
-            if budgets is not None and budgets.episode_s is not None and time.perf_counter() - t0 > budgets.episode_s:
+            if budgets is not None and budgets.episode_s is not None and time.perf_counter() - t_budget > budgets.episode_s:
                 raise BudgetError(
-                    f"episode wall budget exceeded: {time.perf_counter() - t0:.1f} s after {step} steps (--episode-budget {budgets.episode_s:g})",
+                    f"episode wall budget exceeded: {time.perf_counter() - t_budget:.1f} s after {step} steps (--episode-budget {budgets.episode_s:g})",
                     budget="episode_wall",
                 )
             t = time.perf_counter()
