@@ -35,7 +35,9 @@ from .compiler import Candidate, Program, compile_kb
 from .domain import PrimitiveCall
 from .errors import EngineError, StateError
 from .facts import IDENT_RE, State, fact_to_asp, fact_to_symbol, symbol_to_fact, symbol_to_value, value_to_asp, value_to_symbol
+from .fastmodel import FastModel
 from .fastpath import FastPath, Unsupported
+from .fastplan import to_symbol
 from .matching import Model, evaluate
 from .proof import ProofNode, Prover, WhyNot, index_clauses, name_anonymous, partial_text
 from .states import load_state, parse_asp_state
@@ -156,10 +158,15 @@ class Engine:
         self.derived_keys = {n: s.key for n, s in sigs.items()}
         self.input_preds = set(self.fact_keys) | {"prev"}
         self.persisted = sorted(n for n in self.field_names if n != "did")
+        self._persisted_arity = [(n, len(sigs[n].types)) for n in self.persisted]
         self.by_head = index_clauses(self.program.clauses)
         self._facts: dict[clingo.Symbol, tuple] = {}
         #: (candidate, action, skill arguments) -> action text, calls, effects, did fact (decisions without proof)
         self._bound: dict[tuple, tuple] = {}
+        #: the same for a fast-path winner, keyed by its k_win argument values (no clingo symbols)
+        self._bound_values: dict[tuple, tuple] = {}
+        #: k_efail argument values -> the failed effect's text (fast-path models)
+        self._efail_texts: dict[tuple, str | None] = {}
         self.named_clauses = [name_anonymous(c) for c in self.program.clauses]
         self.cache: OrderedDict = OrderedDict()
         self.cache_size = cache_size
@@ -247,6 +254,10 @@ class Engine:
         return decision
 
     def _decide_from(self, model: Model, why_not: bool, trace: bool = True) -> Decision:
+        if not trace and not why_not and type(model) is FastModel:
+            quick = self._decide_values(model)
+            if quick is not None:
+                return quick
         if any(not a.is_fact for a in model.ctl.symbolic_atoms.by_signature("k_win", 3)):  # pragma: no cover
             raise EngineError("the grounder left candidate actions undecided; the program is not stratified")
         winners = [(self.candidates[s.arguments[0].number], s.arguments[1], s.arguments[2]) for s in model.lookup("k_win", 3)]
@@ -327,6 +338,35 @@ class Engine:
             failed_effects=failed_effects,
         )
 
+    def _decide_values(self, model: FastModel) -> Decision | None:
+        """A decision without proof on a fast-path model, read from its tuples: the winner is
+        the first ``k_win`` atom in clingo's order, as in :meth:`_decide_from`, whose symbols
+        are built only the first time that winner is seen; None when nothing fires (the
+        general code decides "done" or "none")."""
+        win = model.first("k_win", 3)
+        if win is None:
+            return None
+        bound = self._bound_values.get(win)
+        if bound is None:
+            if len(self._bound_values) > 50_000:
+                self._bound_values.clear()
+            cand = self.candidates[win[0]]
+            action, skill_args = to_symbol(win[1]), to_symbol(win[2])
+            sub = {p.name: a for p, a in zip(cand.action.args, action.arguments) if isinstance(p, ir.Var)}
+            bound = self._bound_values[win] = (
+                cand, str(action), self._bind_skill(cand, skill_args), self._effects(cand, sub), symbol_to_fact(clingo.Function("did", [action])))
+        cand, text, calls, effects, action_fact = bound
+        fields = []
+        for name, arity in self._persisted_arity:
+            fields.extend(model.facts(name, arity))
+        failed_effects = self._failed_effects(model)
+        fields.append(action_fact)
+        return Decision(
+            "action", action=text, rule_key=cand.key, rule=cand.name, priority=cand.priority, operator=cand.operator, skill=cand.skill,
+            calls=calls, effects=effects, trace=None, why_not=(), fired=(), fields=tuple(sorted(fields, key=str)),
+            action_fact=action_fact, failed_effects=failed_effects,
+        )
+
     def _fact(self, s: clingo.Symbol) -> tuple:
         """symbol_to_fact, memoised: persisted fields repeat from step to step."""
         f = self._facts.get(s)
@@ -376,17 +416,32 @@ class Engine:
 
     def _failed_effects(self, model: Model) -> tuple[str, ...]:
         """``k_efail(Op, I, Args)`` atoms as ``op(args): literal`` texts, sorted."""
-        out = []
-        for s in model.lookup("k_efail", 3):
-            op = self.checked.operators.get(s.arguments[0].name)
-            if op is None:  # pragma: no cover - the compiler only emits declared operators
-                continue
-            lit = op.eff[s.arguments[1].number]
-            args = list(s.arguments[2].arguments) if s.arguments[2].name == "k_args" else []
-            sub = {p.var: a for p, a in zip(op.params, args)}
-            act = f"{op.name}({', '.join(str(a) for a in args)})" if args else op.name
-            out.append(f"{act}: {'not ' if lit.negated else ''}{partial_text(lit.atom, sub)}")
-        return tuple(sorted(out))
+        if type(model) is FastModel:  # from the tuples; each text made once per engine
+            tuples = model.ev.rel(("k_efail", 3)).tuples
+            if not tuples:
+                return ()
+            known = self._efail_texts
+            if len(known) > 50_000:
+                known.clear()
+            out = []
+            for t in tuples:
+                text = known.get(t, known)
+                if text is known:
+                    text = known[t] = self._efail_text(clingo.Function("k_efail", [to_symbol(v) for v in t]))
+                if text is not None:
+                    out.append(text)
+            return tuple(sorted(out))
+        return tuple(sorted(t for t in map(self._efail_text, model.lookup("k_efail", 3)) if t is not None))
+
+    def _efail_text(self, s: clingo.Symbol) -> str | None:
+        op = self.checked.operators.get(s.arguments[0].name)
+        if op is None:  # pragma: no cover - the compiler only emits declared operators
+            return None
+        lit = op.eff[s.arguments[1].number]
+        args = list(s.arguments[2].arguments) if s.arguments[2].name == "k_args" else []
+        sub = {p.var: a for p, a in zip(op.params, args)}
+        act = f"{op.name}({', '.join(str(a) for a in args)})" if args else op.name
+        return f"{act}: {'not ' if lit.negated else ''}{partial_text(lit.atom, sub)}"
 
     def _why_not(self, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:
         return why_not(self, model, winner, prover)

@@ -104,6 +104,9 @@ def run_episode(
     t_budget = time.perf_counter()
     engine_s = env_s = 0.0
     steps: list[tuple[State, dict]] = []
+    #: the observation each step decided from: its text is read only for the steps of a
+    #: reported episode (an adapter may render it when first read)
+    seen: list = []
     rec = EpisodeRecord(spec.episode_id, spec.family, False, 0)
     env = None
     try:
@@ -123,8 +126,6 @@ def run_episode(
             decision = call_guarded(engine, budgets, lambda: engine.decide(state, validate=step == 0, trace=False))
             engine_s += time.perf_counter() - t
             entry: dict[str, Any] = {"step": step, "status": decision.status}
-            if obs.text:
-                entry["observation"] = obs.text  # the text the decided state came from (reports, `kintsugi trace`)
             if save_states:
                 folder = Path(save_states) / spec.episode_id.replace("/", "_")
                 folder.mkdir(parents=True, exist_ok=True)
@@ -134,6 +135,7 @@ def run_episode(
                 steps[-1][1]["effect_failed"] = list(decision.failed_effects)
                 rec.effect_failures += 1
             steps.append((state, entry))
+            seen.append(obs)
             if decision.status != "action":
                 rec.no_action = decision.status == "none"
                 break
@@ -169,9 +171,22 @@ def run_episode(
     rec.engine_s = engine_s
     rec.env_s = env_s
     if keep_log and (not rec.success or save_traces == "all"):
-        rec.steps_log = _explain_steps(engine, steps, budgets)
+        rec.steps_log = _explain_steps(engine, _with_observations(steps, seen), budgets)
     rec.wall_s = time.perf_counter() - t0
     return rec
+
+
+def _with_observations(steps: list[tuple[State, dict]], seen: list) -> list[tuple[State, dict]]:
+    """Each step's entry with the text of the observation it decided from (reports, `kintsugi
+    trace`), right after its status, when the observation has a text."""
+    out = []
+    for (state, entry), obs in zip(steps, seen):
+        text = obs.text
+        if text:
+            head = {"step": entry["step"], "status": entry["status"], "observation": text}
+            entry = {**head, **entry}
+        out.append((state, entry))
+    return out
 
 
 def _simulator_error(e: BaseException, where: str = "") -> str:

@@ -39,6 +39,9 @@ class _Writer:
         self.n = 0
         #: per-call caches of a relation's tuples or index, set on first reach (``name = None`` up front)
         self.cached: list[str] = []
+        #: ``a op b`` -> the temporary already holding it on every path to the current line
+        #: (the body only nests deeper; an aggregate's own loops get a table of their own)
+        self.cse: dict[str, str] = {}
 
     def emit(self, text: str) -> None:
         self.lines.append("    " * self.depth + text)
@@ -53,7 +56,9 @@ class _Writer:
         call: the relations a clause reads do not change while it runs."""
         name = f"r{len(self.cached) + 1}"
         self.cached.append(name)
-        self.emit(f"if {name} is None: {name} = ev.rel({key!r}).{what}")
+        # a relation already in this evaluation is read from its dict (what ev.rel does first;
+        # a relation object is never false)
+        self.emit(f"if {name} is None: {name} = (rg({key!r}) or ev.rel({key!r})).{what}")
         return name
 
     def _atomic(self, code: str) -> str:
@@ -89,9 +94,14 @@ class _Writer:
             # `+ - *` inline into a temporary (operands evaluated once, in the same order as
             # _arith's arguments): None unless both are integers, outside 32 bits unsupported
             a, b = self._atomic(a), self._atomic(b)
+            same = self.cse.get(f"{a} {t.op} {b}")
+            if same is not None:  # computed (and range-checked) already: the same operands
+                return same, True
             r = self.tmp()
-            self.emit(f"{r} = {a} {t.op} {b} if type({a}) is int and type({b}) is int else None")
+            ints = f"type({a}) is int" if a == b else f"type({a}) is int and type({b}) is int"
+            self.emit(f"{r} = {a} {t.op} {b} if {ints} else None")
             self.emit(f"if {r} is not None and not {INT_MIN} <= {r} <= {INT_MAX}: _ovf()")
+            self.cse[f"{a} {t.op} {b}"] = r
             return r, True
         if isinstance(t, ir.Neg):
             a, _ = self.expr(t.term, bound)
@@ -235,11 +245,14 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
         elems = w.tmp()
         w.emit(f"{elems} = set()")
         depth = w.depth
+        # the aggregate's loops may bind names the body binds later: their own table, dropped after
+        outer_cse, w.cse = w.cse, {}
         w.emit("for _once in ONCE:")
         w.depth += 1
         literals(order, inner_bound, None)
         _emit_collect(w, [w.expr(t, inner_bound) for t in agg.terms], f"{elems}.add")
         w.depth = depth
+        w.cse = outer_cse
         val = w.tmp()
         w.emit(f"{val} = _aggval({agg.fn!r}, {elems})")
         if l.op == "=" and isinstance(other, ir.Var) and other.name not in bound:
@@ -257,7 +270,7 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
     w.depth += 1
     literals(body_order, bound, delta_at)
     _emit_collect(w, [w.expr(a, bound) for a in head.args], "out.append")
-    pre = "".join(f"    {name} = None\n" for name in w.cached)
+    pre = "".join(f"    {name} = None\n" for name in w.cached) + ("    rg = ev.rels.get\n" if w.cached else "")
     src = "def clause(ev):\n    out = []\n" + pre + "\n".join(w.lines) + "\n    return out\n"
     scope = dict(helpers)
     scope["K"] = w.consts

@@ -57,6 +57,10 @@ def _first(pair: tuple) -> Any:
     return pair[0]
 
 
+def _order(t: tuple) -> tuple:
+    return tuple([order_key(v) for v in t])
+
+
 class FastModel(Model):
     """:class:`kintsugi.proof.Model` over a fast-path evaluation (atoms computed on demand)."""
 
@@ -91,6 +95,17 @@ class FastModel(Model):
                     rel.syms = out
             self._sig[key] = out
         return out
+
+    def first(self, pred: str, arity: int) -> tuple | None:
+        """The argument values of the first atom of ``pred/arity`` in clingo's symbol order
+        (the order of :meth:`lookup`), or None when it has none; no symbol is built."""
+        tuples = self.ev.rel((pred, arity)).tuples
+        if not tuples:
+            return None
+        if len(tuples) == 1:
+            for t in tuples:
+                return t
+        return min(tuples, key=_order)  # order_key is one-to-one: no ties
 
     def facts(self, pred: str, arity: int) -> list[tuple]:
         """The atoms of ``pred/arity`` as state facts (``symbol_to_fact`` of each symbol, kept

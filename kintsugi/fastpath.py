@@ -102,6 +102,12 @@ class _Clause:
 
 
 _LATER = object()
+
+
+def _functions(clauses: list[_Clause]) -> list:
+    """What computes each clause's head tuples: its written function, else its plan (through
+    ``heads``); called after every clause has been evaluated once (so written if it can be)."""
+    return [c.fn if c.fn is not None and c.fn is not _LATER else c.heads for c in clauses]
 _STATIC, _SELECT, _FIRES, _DYNAMIC, _NONE, _CAND = (object() for _ in range(6))
 
 
@@ -110,7 +116,7 @@ class _Node:
     it is obtained, its component, the inputs its memo key reads, its memo statistics
     ([lookups, hits, evaluations left without memo])."""
 
-    __slots__ = ("kind", "members", "clauses", "recursive", "comp", "inputs", "stats")
+    __slots__ = ("kind", "members", "clauses", "recursive", "comp", "inputs", "stats", "fns")
 
 
 def _clause_vars(c: CClause) -> set[str]:
@@ -236,6 +242,9 @@ class FastPath:
             n.comp = self.scc.get(key, n.comp)
         n.inputs = self.inputs_of.get(key, ())
         n.stats = self.memo_stats.setdefault(key, [0, 0, 0])
+        #: a non-recursive node's clause functions (``_Clause.heads`` without its indirection),
+        #: once every one of them has been written
+        n.fns = None
         self.nodes[key] = n
         return n
 
@@ -303,6 +312,19 @@ class Evaluation:
             node = fp.node(key)
         kind = node.kind
         if kind is _DYNAMIC:
+            st = node.stats
+            if st[2] and node.fns is not None:  # not memoised now (_memo_get), clause functions written (_compute)
+                st[2] -= 1
+                rels = self.rels
+                r = rels[key] = Rel()
+                try:
+                    add = r.tuples.update
+                    for fn in node.fns:
+                        add(fn(self))
+                except BaseException:
+                    rels.pop(key, None)
+                    raise
+                return r
             mkey, hit = self._memo_get(key, node)
             if hit is not None:
                 self.rels.update(hit)
@@ -382,8 +404,15 @@ class Evaluation:
             key = members[0]
             rel = store[key] = Rel()
             try:
-                for c in clauses:
-                    rel.tuples.update(c.heads(self))
+                fns = node.fns
+                if fns is None:
+                    for c in clauses:
+                        rel.tuples.update(c.heads(self))
+                    node.fns = _functions(clauses)
+                else:
+                    add = rel.tuples.update
+                    for fn in fns:
+                        add(fn(self))
             except BaseException:
                 store.pop(key, None)
                 raise
@@ -429,11 +458,22 @@ class Evaluation:
             node = self.fp.nodes.get(key)
             if node is None:
                 node = self.fp.node(key)
-            mkey, got = self._memo_get(key, node)
+            st = node.stats
+            if st[2]:  # not memoised now (as _memo_get)
+                st[2] -= 1
+                mkey = got = None
+            else:
+                mkey, got = self._memo_get(key, node)
             if got is None:
                 got = set()
-                for c in node.clauses:
-                    got.update(c.heads(self))
+                fns = node.fns
+                if fns is None:
+                    for c in node.clauses:
+                        got.update(c.heads(self))
+                    node.fns = _functions(node.clauses)
+                else:
+                    for fn in fns:
+                        got.update(fn(self))
                 self._remember(mkey, got)
             self.cands[index] = got
         return got

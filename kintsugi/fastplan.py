@@ -571,8 +571,17 @@ class Rel:
         idx = idxs.get(pos)
         if idx is None:
             idx = {}
-            for t in self.tuples:
-                idx.setdefault(tuple([t[p] for p in pos]), []).append(t)
+            if len(pos) == 1:  # the key tuples written out for one and two positions
+                (p0,) = pos
+                for t in self.tuples:
+                    idx.setdefault((t[p0],), []).append(t)
+            elif len(pos) == 2:
+                p0, p1 = pos
+                for t in self.tuples:
+                    idx.setdefault((t[p0], t[p1]), []).append(t)
+            else:
+                for t in self.tuples:
+                    idx.setdefault(tuple([t[p] for p in pos]), []).append(t)
             idxs[pos] = idx
         return idx
 

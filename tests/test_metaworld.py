@@ -257,3 +257,27 @@ def test_scripted_baseline_runs_the_same_episode(mw, domain):
     rec = domain.baselines()["scripted"](spec)
     assert set(rec) == {"episode_id", "family", "success", "steps", "wall_s"}
     assert rec["episode_id"] == spec.episode_id and rec["success"]
+
+
+def test_observations_and_their_log_lines(mw, domain, engine):
+    """The adapter's observation is raw_facts() of the vector, and its text (rendered when
+    first read) describe() of the vector at that step; a reported episode's step log has
+    every step's text."""
+    from kintsugi.runner import run_episode
+
+    (spec,) = domain.episodes("reach-v3", episodes=1)
+    env = domain.make_env(spec)
+    obs = env.reset()
+    texts = []
+    for _ in range(3):
+        vec = env.obs.copy()
+        assert obs.facts == O.raw_facts(vec, "reach_v3")
+        texts.append(O.describe(vec))
+        d = engine.decide(State.of(obs.facts, ()))
+        obs = env.execute(d.calls).observation
+    env.close()
+    rec = run_episode(engine, domain, spec, save_traces="all")
+    assert rec.success and len(rec.steps_log) == rec.steps
+    assert [s["observation"] for s in rec.steps_log[:1]] == texts[:1]
+    assert all(s["observation"].startswith("hand (") for s in rec.steps_log)
+    assert list(rec.steps_log[0])[:3] == ["step", "status", "observation"]

@@ -18,7 +18,7 @@ from typing import Any
 from kintsugi.domain import EpisodeSpec, Observation, PrimitiveCall, StepResult
 from kintsugi.errors import DomainError
 
-from .observation import DEFAULT_Q, Quantization, describe, raw_facts
+from .observation import DEFAULT_Q, OBS_DIM, Quantization, _floats, describe_floats, facts_of
 from .skills import Controller
 from .tasks import HORIZON, task_const
 
@@ -79,6 +79,24 @@ def seeded_env(task: str, seed: int) -> Any:
     return env
 
 
+class _Observation(Observation):
+    """An :class:`Observation` whose log line (``text``) is rendered from the observation
+    vector when first read: only the steps of a reported episode need it."""
+
+    def __init__(self, facts: tuple, values: list) -> None:
+        object.__setattr__(self, "facts", facts)
+        object.__setattr__(self, "_values", values)  # the observation's floats (a list of its own)
+        object.__setattr__(self, "_text", None)
+
+    @property
+    def text(self) -> str:  # type: ignore[override]
+        t = self._text
+        if t is None:
+            t = describe_floats(self._values)
+            object.__setattr__(self, "_text", t)
+        return t
+
+
 class MetaWorldEnv:
     """One episode: reset -> S0 facts; execute(ground skill calls) -> one simulator step."""
 
@@ -93,7 +111,11 @@ class MetaWorldEnv:
         self.steps = 0
 
     def _observation(self, obs) -> Observation:
-        return Observation(raw_facts(obs, self.const, self.quant), describe(obs))
+        # raw_facts() and describe() of the observation, from one conversion to floats
+        if len(obs) != OBS_DIM:
+            raise ValueError(f"a MetaWorld observation has {OBS_DIM} numbers, got {len(obs)}")
+        v = _floats(obs)
+        return _Observation(facts_of(v, self.const, self.quant), v)
 
     def reset(self) -> Observation:
         self.env = seeded_env(self.task, int(self.spec.seed or 0))

@@ -80,19 +80,33 @@ def raw_facts(obs: Sequence[float], task: str, q: Quantization = DEFAULT_Q) -> t
     """S0 facts of one observation, in a fixed order."""
     if len(obs) != OBS_DIM:
         raise ValueError(f"a MetaWorld observation has {OBS_DIM} numbers, got {len(obs)}")
-    v = _floats(obs)
+    return facts_of(_floats(obs), task, q)
+
+
+def facts_of(v: list[float], task: str, q: Quantization = DEFAULT_Q) -> tuple[tuple, ...]:
+    """:func:`raw_facts` of an observation already given as its 39 Python floats."""
+    plan = _PLANS.get(q)
+    if plan is None:
+        plan = _PLANS[q] = _plan(q)
     floor = math.floor  # quantize(), inlined: same arithmetic
-    facts: list[tuple] = [("task_name", task)]
-    for part, i in POS_SLICES.items():
-        step = q.hand_mm if part == "hand" else q.pos_mm
-        for k, axis in enumerate(AXES):
-            facts.append(("pos", part, axis, int(floor(v[i + k] * 1000.0 / step + 0.5)) * step + 0))
-    step = q.quat_milli
-    for part, i in QUAT_SLICES.items():
-        for k, comp in enumerate(QCOMP):
-            facts.append(("quat", part, comp, int(floor(v[i + k] * 1000.0 / step + 0.5)) * step + 0))
+    facts = [("task_name", task)]
+    facts += [(pred, part, axis, int(floor(v[i] * 1000.0 / step + 0.5)) * step + 0) for pred, part, axis, i, step in plan]
     facts.append(("opening", quantize(v[OPENING] * 100.0, q.open_pct)))
     return tuple(facts)
+
+
+#: per quantization, the emitted coordinates in order: (predicate, part, axis, index, step)
+_PLANS: dict[Quantization, list[tuple]] = {}
+
+
+def _plan(q: Quantization) -> list[tuple]:
+    out = []
+    for part, i in POS_SLICES.items():
+        step = q.hand_mm if part == "hand" else q.pos_mm
+        out += [("pos", part, axis, i + k, step) for k, axis in enumerate(AXES)]
+    for part, i in QUAT_SLICES.items():
+        out += [("quat", part, comp, i + k, q.quat_milli) for k, comp in enumerate(QCOMP)]
+    return out
 
 
 def _floats(obs: Sequence[float]) -> list[float]:
@@ -106,7 +120,11 @@ def describe(obs: Sequence[float]) -> str:
     """A one-line human summary of an observation (mm), for logs."""
     if len(obs) != OBS_DIM:
         raise ValueError(f"a MetaWorld observation has {OBS_DIM} numbers, got {len(obs)}")
-    v = _floats(obs)
+    return describe_floats(_floats(obs))
+
+
+def describe_floats(v: list[float]) -> str:
+    """:func:`describe` of an observation already given as its 39 Python floats."""
 
     def mm(i: int) -> str:
         return f"({1000 * v[i]:.0f}, {1000 * v[i + 1]:.0f}, {1000 * v[i + 2]:.0f})"
