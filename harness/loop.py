@@ -76,7 +76,10 @@ def evolve(
     banks: tuple[Bank, Bank] | None = None,
     max_accepted: int | None = None,
     out=None,
+    verifier: Verifier | None = None,
 ) -> EvolveResult:
+    """``verifier``: a ready verifier over ``banks`` (e.g. :class:`.search.rollout.LocalVerifier`);
+    default: a :class:`Verifier` built from the arguments."""
     out = out or sys.stderr  # looked up now: a replaced sys.stderr (tests, notebooks) is honoured
     # refuse held-out tuning before anything is written
     guard_heldout(*(banks or (Bank(domain, focus, limit, BankOptions(split, episodes)), Bank(domain, protect, limit, BankOptions(split, episodes)))), allow_heldout)
@@ -94,10 +97,11 @@ def evolve(
     run_id = ledger.start_run(man)
     options = BankOptions(split=split, episodes=episodes)
     focus_bank, protect_bank = banks or (Bank(domain, focus, limit, options), Bank(domain, protect, limit, options))
-    verifier = Verifier(
-        domain, focus_bank, protect_bank,
-        health=health, smoke=smoke, workers=workers, allow_heldout=allow_heldout, backend=backend,
-    )
+    if verifier is None:
+        verifier = Verifier(
+            domain, focus_bank, protect_bank,
+            health=health, smoke=smoke, workers=workers, allow_heldout=allow_heldout, backend=backend,
+        )
     result = EvolveResult(run_dir)
 
     def current_records():

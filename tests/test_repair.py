@@ -66,3 +66,65 @@ def test_repair_rejects_a_bad_budget(tmp_path, capsys):
     code = main(["repair", str(KITCHEN), "--domain", "kitchen", "--focus", FOCUS, "--protect", PROTECT, "--budget-episodes", "0", "--run-dir", str(tmp_path / "r")])
     assert code != 0
     assert "budget-episodes" in capsys.readouterr().err
+
+
+def _bench():
+    import importlib.util
+    import sys
+
+    if "repair_bench_run" in sys.modules:
+        return sys.modules["repair_bench_run"]
+    spec = importlib.util.spec_from_file_location("repair_bench_run", ROOT / "benchmarks/repair/run.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["repair_bench_run"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _with(kb, key, **changes):
+    return kb.replace_entries(tuple(replace(e, **changes) if e.key == key else e for e in kb.entries))
+
+
+def test_sound_exclusion_without_a_rollout(tmp_path):
+    """A mutation that takes the unmutated KB's decision on every recorded focus state is
+    excluded without a rollout (and its rollout would indeed be identical); one that changes a
+    decision there is not excluded by the screen."""
+    bench = _bench()
+    good = load_kb(KITCHEN)
+    focus = Bank("kitchen", "seed:0-9")
+    traj = bench.record_focus(good, "kitchen", focus)
+    screen = bench.DecisionScreen(good, traj)
+    assert screen.n_states == sum(len(s) for _r, s in traj) > 0
+    # the bad-command monitor without its `not is_open(R)` literal: it never triggers on these rollouts
+    mon = good.get("L5.monitor.bad_command")
+    quiet = _with(good, mon.key, trigger=tuple(l for l in mon.trigger if "is_open" not in l.dsl()))
+    assert format_kb(quiet) != format_kb(good)
+    assert screen.same_decisions(quiet) == (True, -1)
+    # sound: rolled out anyway, every episode is the same (steps and success)
+    v = Verifier("kitchen", focus, focus, smoke=0)
+    a, b = v._evaluate(good, focus)[0], v._evaluate(quiet, focus)[0]
+    assert (a.solved, a.mean_steps, a.failed_ids) == (b.solved, b.mean_steps, b.failed_ids)
+    # DepositAtGoal below GoToTarget: it changes decisions, so it is rolled out
+    swapped = _with(good, "L4.rule.DepositAtGoal", priority=45)
+    same, where = screen.same_decisions(swapped)
+    assert not same and where >= 0
+    assert v._evaluate(swapped, focus)[0].solved < a.solved
+
+
+def test_local_verifier_decides_like_the_gate():
+    """The in-process verifier with early stopping accepts and rejects as the pool-backed
+    verifier does; a rejected-early candidate ran fewer episodes and says so."""
+    from kintsugi.harness.search.rollout import LocalVerifier
+
+    good = load_kb(KITCHEN)
+    bad = _with(good, "L4.rule.DepositAtGoal", priority=45)
+    worse = _with(bad, "L4.rule.TransportToGoal", priority=1)
+    focus, protect = Bank("kitchen", "seed:0-9"), Bank("kitchen", "seed:10-15")
+    ref = Verifier("kitchen", focus, protect, smoke=1)
+    loc = LocalVerifier("kitchen", focus, protect, smoke=1)
+    for base, cand in ((bad, good), (bad, worse), (good, bad)):
+        r, l = ref.verify(base, cand), loc.verify(base, cand)
+        assert (r.accepted, r.reason) == (l.accepted, l.reason)
+        if l.accepted:
+            assert (l.focus_after.solved, l.protect_after.solved) == (r.focus_after.solved, r.protect_after.solved)
+    assert loc.stopped_early and all(n < total for _b, n, total in loc.stopped_early)

@@ -3,16 +3,22 @@ editor repair them through the gate.
 
     python benchmarks/repair/run.py --domain kitchen --faults 30 --json -
 
-For each fault: the unmutated KB's focus/protect/held-out levels are measured once; the
-faulty KB (or the unmutated KB in a drifted world) is measured on the focus bank, and a
-fault that does not change focus success is excluded (and counted). The rest are handed to
-``evolve`` with the search editor, which sees only the faulty KB in its sandbox (never the
-unmutated KB, the fault, or the ledger). A fault is *repaired* when the final KB's focus is
-back to the unmutated level, protect did not regress below the unmutated level, and the
-held-out bank (never shown to the editor) is no worse than the unmutated KB's.
+For each fault: the unmutated KB's focus/protect/held-out levels are measured once, and
+its focus rollouts are recorded (every state it decided on). A KB mutation that takes the
+same decision on every recorded state reproduces those rollouts exactly (the environments
+are deterministic per seed), so it is excluded without a rollout ("same decisions"); any
+other fault (and every drift) is rolled out on the focus bank, and one that does not change
+focus success is excluded too ("same success"). The rest are handed to ``evolve`` with the
+search editor, which sees only the faulty KB in its sandbox (never the unmutated KB, the
+fault, or the ledger). The gate runs in process (:class:`LocalVerifier`): a candidate's
+rollout stops once it can no longer pass, and an accepted candidate is always measured in
+full. A fault is *repaired* when the final KB's focus is back to the unmutated level,
+protect did not regress below the unmutated level, and the held-out bank (never shown to
+the editor) is no worse than the unmutated KB's.
 
-``--faults N`` is the number of effective faults wanted: faults are drawn (seeded,
-round-robin over the classes) until N changed focus success or the pool ran out.
+``--faults N`` is the number of effective KB-mutation faults wanted (effective drifts when
+only ``drift`` is asked for): faults are drawn (seeded, round-robin over the classes) until
+N were effective or the pool ran out.
 """
 
 from __future__ import annotations
@@ -39,6 +45,8 @@ from kintsugi.domain import BankOptions, EpisodeSpec  # noqa: E402
 from kintsugi.gate import load_kb  # noqa: E402
 from kintsugi.harness.loop import evolve  # noqa: E402
 from kintsugi.harness.search import SearchEditor  # noqa: E402
+from kintsugi.harness.search.rollout import LocalVerifier  # noqa: E402
+from kintsugi.syntax import format_kb  # noqa: E402
 from kintsugi.syntax import kb_from_text  # noqa: E402
 from kintsugi.verifier import Bank, Verifier  # noqa: E402
 
@@ -125,10 +133,11 @@ def main(argv=None) -> int:
     ap.add_argument("--kind-screen", type=int, default=10, help="candidates of each kind the editor pre-screens per round (default 10)")
     ap.add_argument("--quota", type=int, default=1, help="passing candidates of each kind the editor compares per round (default 1)")
     ap.add_argument("--max-wall", type=float, help="stop drawing new faults after this many seconds")
-    ap.add_argument("--rounds", type=int, default=10, help="proposals per fault (default 10)")
+    ap.add_argument("--rounds", type=int, default=40, help="proposals per fault (default 40)")
     ap.add_argument("--max-accepted", type=int, default=10)
     ap.add_argument("--budget-episodes", type=int, default=600, help="evaluation episodes per fault (default 600)")
-    ap.add_argument("--max-injected", type=int, default=200, help="stop drawing faults after this many (default 200)")
+    ap.add_argument("--max-injected", type=int, default=400, help="stop drawing faults after this many (default 400)")
+    ap.add_argument("--no-early-stop", action="store_true", help="measure every candidate completely (the gate's decisions are the same)")
     ap.add_argument("--tasks", type=int, help="metaworld: only the first N MT10 tasks per bank")
     ap.add_argument("--json", help="write the result JSON here (- for stdout)")
     ap.add_argument("--keep", help="keep run directories under this folder")
@@ -138,42 +147,54 @@ def main(argv=None) -> int:
     kb_path = ROOT / KBS[args.domain]
     base_kb = load_kb(kb_path)
     focus, protect, heldout = banks_for(args.domain, args)
-    ref = Verifier(args.domain, focus, protect, smoke=0, allow_heldout=True)  # measures the held-out bank; the editor's loop never sees it
+    ref = LocalVerifier(args.domain, focus, protect, smoke=0, allow_heldout=True)  # measures the held-out bank; the editor's loop never sees it
+    traj = record_focus(base_kb, args.domain, focus)
+    ref._store(ref._key(format_kb(base_kb), focus), [r for r, _ in traj], focus)
     f0 = ref._evaluate(base_kb, focus)[0]
     p0 = ref._evaluate(base_kb, protect)[0]
     h0 = ref._evaluate(base_kb, heldout)[0]
-    log(f"unmutated {args.domain}: focus {focus.name} {f0.solved}/{f0.total}, protect {protect.name} {p0.solved}/{p0.total}, held-out {heldout.name} {h0.solved}/{h0.total}")
+    screen = DecisionScreen(base_kb, traj)
+    log(f"unmutated {args.domain}: focus {focus.name} {f0.solved}/{f0.total} ({screen.n_states} decisions recorded), protect {protect.name} {p0.solved}/{p0.total}, "
+        f"held-out {heldout.name} {h0.solved}/{h0.total} ({time.perf_counter() - t_all:.1f} s)")
     rows: list[dict] = []
-    excluded: dict[str, int] = {}
-    injected: dict[str, int] = {}
+    counts: dict[str, dict[str, int]] = {}
     stream = _faults(args, base_kb, classes)
     stopped_early = False
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="repair-"))
     work.mkdir(parents=True, exist_ok=True)
+    want_mut = any(c in MUTATIONS for c in classes)
     for fault in stream:
-        if len(rows) >= args.faults or sum(injected.values()) >= args.max_injected:
+        effective = sum(1 for r in rows if (r["class"] in MUTATIONS) == want_mut)
+        if effective >= args.faults or sum(c["injected"] for c in counts.values()) >= args.max_injected:
             break
         if args.max_wall and time.perf_counter() - t_all > args.max_wall:
             log(f"wall-time cap ({args.max_wall} s) reached after {len(rows)} faults")
             stopped_early = True
             break
-        injected[fault.cls] = injected.get(fault.cls, 0) + 1
+        cnt = counts.setdefault(fault.cls, {"injected": 0, "excluded_same_decisions": 0, "excluded_same_success": 0})
+        cnt["injected"] += 1
         dom = drift_mod.register(args.domain, fault.drift) if fault.drift else args.domain
         fb = rebank(focus, dom)
         kb = base_kb if fault.drift else kb_from_text(fault.kb_text, f"{fault.fault_id}.kb")
-        v = Verifier(dom, fb, rebank(protect, dom), smoke=0)
+        if not fault.drift:
+            same, where = screen.same_decisions(kb)
+            if same:
+                cnt["excluded_same_decisions"] += 1
+                log(f"{fault.fault_id} {fault.description}: the same decision on all {screen.n_states} recorded focus states, excluded without a rollout")
+                continue
+        v = LocalVerifier(dom, fb, rebank(protect, dom), smoke=0)
         fm = v._evaluate(kb, fb)[0]
-        if fm.solved == (ref._evaluate(base_kb, focus)[0].solved if not fault.drift else f0.solved):
-            excluded[fault.cls] = excluded.get(fault.cls, 0) + 1
+        if fm.solved == f0.solved:
+            cnt["excluded_same_success"] += 1
             log(f"{fault.fault_id} {fault.description}: focus unchanged ({fm.solved}/{fm.total}), excluded")
             continue
         rows.append(repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, work))
-    table = aggregate(rows, injected, excluded, classes)
+    table = aggregate(rows, counts, classes)
     out = {
         "domain": args.domain, "kb": KBS[args.domain], "fault_seed": args.seed, "editor_seed": args.editor_seed,
         "banks": {"focus": focus.name, "protect": protect.name, "heldout": heldout.name},
-        "unmutated": {"focus": [f0.solved, f0.total], "protect": [p0.solved, p0.total], "heldout": [h0.solved, h0.total]},
-        "budget": {"rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota},
+        "unmutated": {"focus": [f0.solved, f0.total], "protect": [p0.solved, p0.total], "heldout": [h0.solved, h0.total], "recorded_focus_decisions": screen.n_states},
+        "budget": {"rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "early_stop": not args.no_early_stop},
         "stopped_early_by_wall_cap": stopped_early,
         "table": table, "faults": rows, "wall_s": round(time.perf_counter() - t_all, 1),
     }
@@ -185,6 +206,66 @@ def main(argv=None) -> int:
         else:
             Path(args.json).write_text(text, encoding="utf-8")
     return 0
+
+
+def record_focus(kb, domain: str, bank: Bank) -> list[tuple]:
+    """The unmutated KB's focus rollouts: (record, the states it decided on, in order)."""
+    from kintsugi.checker import check
+    from kintsugi.engine import Engine, State
+    from kintsugi.registry import get_domain
+    from kintsugi.runner import run_episode
+
+    engine, dom = Engine(check(kb)), get_domain(domain)
+    out = []
+    for spec in bank.specs():
+        rec = run_episode(engine, dom, spec, save_traces="all")
+        states = [State.of(s["state"]["facts"], s["state"]["prev"]) for s in rec.steps_log if "state" in s]
+        if len(states) != len(rec.steps_log):
+            raise SystemExit(f"episode {spec.episode_id}: a step of the unmutated KB's rollout has no state ({rec.error})")
+        rec.steps_log = [s for s in rec.steps_log if not rec.success]  # a failed episode's log feeds failure points
+        out.append((rec, states))
+    return out
+
+
+class DecisionScreen:
+    """Sound fault exclusion without a rollout. The environments are deterministic per
+    episode seed, and an episode's next state depends only on the previous state and the
+    decision taken there (the ground primitive calls sent, and the L0 fields carried into
+    the next state). A mutated KB that takes the unmutated KB's decision on every state of
+    the unmutated KB's recorded focus rollouts therefore reproduces those rollouts exactly,
+    success included, and is excluded without being rolled out. (Not covered: a mutated KB
+    so much slower that it hits an episode's wall budget; none of these faults adds work.)"""
+
+    def __init__(self, kb, traj: list[tuple]):
+        from kintsugi.checker import check
+        from kintsugi.engine import Engine
+
+        self.states = [(i, st) for _rec, sts in traj for i, st in enumerate(sts)]
+        self.n_states = len(self.states)
+        base = Engine(check(kb))
+        self.base = [self._sig(base, i, st) for i, st in self.states]
+
+    @staticmethod
+    def _sig(engine, i, st):
+        from kintsugi.harness.search.quick import outcome
+
+        status, _action, calls, fields = outcome(engine, st)
+        return (status, calls, fields)
+
+    def same_decisions(self, kb) -> tuple[bool, int]:
+        """(every decision the same?, index of the first state decided differently or -1)."""
+        from kintsugi.checker import check
+        from kintsugi.engine import Engine
+        from kintsugi.errors import KintsugiError
+
+        try:
+            engine = Engine(check(kb))
+        except KintsugiError:
+            return False, 0
+        for n, ((i, st), want) in enumerate(zip(self.states, self.base)):
+            if self._sig(engine, i, st) != want:
+                return False, n
+        return True, -1
 
 
 def _faults(args, base_kb, classes):
@@ -208,21 +289,21 @@ def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, wo
     fdir = work / fault.fault_id
     fdir.mkdir(parents=True, exist_ok=True)
     start = fdir / "faulty.kb"
-    from kintsugi.syntax import format_kb
-
     start.write_text(format_kb(kb), encoding="utf-8")
     editor = SearchEditor(args.editor_seed, max_sites=args.max_sites, kind_screen=args.kind_screen, quota=args.quota)
-    fb, pb = rebank(focus, dom), rebank(protect, dom)
-    res = evolve(
-        dom, start, editor, focus=fb.name, protect=pb.name, run_dir=fdir / "run", rounds=args.rounds, smoke=0, workers=1,
-        budget_episodes=args.budget_episodes, banks=(fb, pb), max_accepted=args.max_accepted, out=open(fdir / "evolve.log", "w"),
-    )
+    fb, pb, hb = rebank(focus, dom), rebank(protect, dom), rebank(heldout, dom)
+    gatev = LocalVerifier(dom, fb, pb, smoke=0, early_stop=not args.no_early_stop)
+    with open(fdir / "evolve.log", "w") as out:
+        res = evolve(
+            dom, start, editor, focus=fb.name, protect=pb.name, run_dir=fdir / "run", rounds=args.rounds, smoke=0, workers=1,
+            budget_episodes=args.budget_episodes, banks=(fb, pb), max_accepted=args.max_accepted, out=out, verifier=gatev,
+        )
     final = load_kb(fdir / "run" / "kb" / "active.kb")
-    v = Verifier(dom, fb, pb, smoke=0, allow_heldout=True)  # measuring the final KB, after the loop
+    v = LocalVerifier(dom, fb, pb, smoke=0, allow_heldout=True)  # measuring the final KB, after the loop
     ff = v._evaluate(final, fb)[0]
     pf = v._evaluate(final, pb)[0]
-    hf = v._evaluate(final, rebank(heldout, dom))[0]
-    hm = v._evaluate(kb, rebank(heldout, dom))[0]
+    hf = v._evaluate(final, hb)[0]
+    hm = v._evaluate(kb, hb)[0]
     b = res.budget
     repaired = ff.solved >= f0.solved and pf.solved >= p0.solved and hf.solved >= h0.solved
     row = {
@@ -231,12 +312,13 @@ def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, wo
         "protect": {"unmutated": p0.solved, "final": pf.solved, "total": pf.total},
         "heldout": {"unmutated": h0.solved, "faulty": hm.solved, "final": hf.solved, "total": hf.total},
         "repaired": repaired, "accepted": b["accepted"], "candidates_tried": b["attempted"],
+        "stopped_early": len(gatev.stopped_early),
         "screened": sum(r["screened"] for r in editor.stats), "skipped_no_change": sum(r["no_change"] for r in editor.stats),
         "episodes": b["eval_episodes"], "wall_s": round(time.perf_counter() - t0, 1),
         "accepted_edits": _accepted(fdir / "run"),
     }
     log(f"{fault.fault_id} {fault.description}: focus {fm.solved}->{ff.solved}/{ff.total} (unmutated {f0.solved}), held-out {hf.solved}/{hf.total} (unmutated {h0.solved}); "
-        f"{'REPAIRED' if repaired else 'not repaired'}; {b['accepted']} accepted / {b['attempted']} tried, {b['eval_episodes']} episodes, {row['wall_s']} s")
+        f"{'REPAIRED' if repaired else 'not repaired'}; {b['accepted']} accepted / {b['attempted']} tried ({len(gatev.stopped_early)} stopped early), {b['eval_episodes']} episodes, {row['wall_s']} s")
     return row
 
 
@@ -247,18 +329,21 @@ def _accepted(run_dir: Path) -> list[str]:
     return [f"{p['diff'].get('op')} {p['diff'].get('key')}" for p in led.proposals() if p["decision"] == "kept"]
 
 
-def aggregate(rows, injected, excluded, classes) -> list[dict]:
+def aggregate(rows, counts, classes) -> list[dict]:
     out = []
     for c in classes + ("all_mutations",):
-        rs = [r for r in rows if (r["class"] == c if c != "all_mutations" else r["class"] in MUTATIONS)]
-        inj = sum(injected.get(x, 0) for x in (MUTATIONS if c == "all_mutations" else (c,)))
-        exc = sum(excluded.get(x, 0) for x in (MUTATIONS if c == "all_mutations" else (c,)))
+        group = MUTATIONS if c == "all_mutations" else (c,)
+        rs = [r for r in rows if r["class"] in group]
+        inj = sum(counts.get(x, {}).get("injected", 0) for x in group)
+        ex_d = sum(counts.get(x, {}).get("excluded_same_decisions", 0) for x in group)
+        ex_s = sum(counts.get(x, {}).get("excluded_same_success", 0) for x in group)
         if not inj:
             continue
         n = len(rs)
         mean = lambda k: round(sum(r[k] for r in rs) / n, 1) if n else None  # noqa: E731
         out.append({
-            "class": c, "injected": inj, "excluded": exc, "faults": n, "repaired": sum(r["repaired"] for r in rs),
+            "class": c, "injected": inj, "excluded": ex_d + ex_s, "excluded_same_decisions": ex_d, "excluded_same_success": ex_s,
+            "faults": n, "repaired": sum(r["repaired"] for r in rs),
             "repaired_pct": round(100 * sum(r["repaired"] for r in rs) / n, 1) if n else None,
             "accepted_edits": mean("accepted"), "candidates_tried": mean("candidates_tried"), "screened": mean("screened"),
             "episodes": mean("episodes"), "wall_s": mean("wall_s"),
@@ -267,11 +352,11 @@ def aggregate(rows, injected, excluded, classes) -> list[dict]:
 
 
 def print_table(table, f) -> None:
-    hdr = f"{'class':<18} {'inj':>4} {'excl':>5} {'n':>3} {'repaired':>9} {'accepted':>9} {'tried':>6} {'screened':>9} {'episodes':>9} {'wall s':>7}"
+    hdr = f"{'class':<18} {'inj':>4} {'ex.dec':>6} {'ex.succ':>7} {'n':>3} {'repaired':>9} {'accepted':>9} {'tried':>6} {'screened':>9} {'episodes':>9} {'wall s':>7}"
     print(hdr, file=f)
     for r in table:
         rep = f"{r['repaired']}/{r['faults']}" if r["faults"] else "-"
-        print(f"{r['class']:<18} {r['injected']:>4} {r['excluded']:>5} {r['faults']:>3} {rep:>9} {r['accepted_edits'] or 0:>9} {r['candidates_tried'] or 0:>6} "
+        print(f"{r['class']:<18} {r['injected']:>4} {r['excluded_same_decisions']:>6} {r['excluded_same_success']:>7} {r['faults']:>3} {rep:>9} {r['accepted_edits'] or 0:>9} {r['candidates_tried'] or 0:>6} "
               f"{r['screened'] or 0:>9} {r['episodes'] or 0:>9} {r['wall_s'] or 0:>7}", file=f)
 
 

@@ -32,6 +32,12 @@ from kintsugi.engine import Decision
 from ..evidence import FailurePoint
 
 NEGATE = {"<": ">=", ">=": "<", ">": "<=", "<=": ">", "=": "!=", "!=": "="}
+REVERSE = {"<": ">", ">": "<", "<=": ">=", ">=": "<="}
+
+
+def _flips(op: str) -> list[str]:
+    """A comparison negated, and (for an ordering) reversed."""
+    return [NEGATE[op]] + ([REVERSE[op]] if op in REVERSE else [])
 GUARD_KINDS = ("field", "ground", "pred", "relation", "affordance", "raw")
 MAX_LITERAL_ADDS = 160
 MAX_RULES = 200
@@ -178,11 +184,13 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
     for r in [r for r, _ in blocked] + winners:
         for i in _cmp_lits(r.guard):
             l = r.guard[i]
-            flipped = ir.Cmp(NEGATE[l.op], l.left, l.right)
-            out.append(Candidate(0, "cmp_invert", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + (flipped,) + r.guard[i + 1 :]), f"invert {l.dsl()} in {r.name}")))
+            for op in _flips(l.op):
+                flipped = ir.Cmp(op, l.left, l.right)
+                out.append(Candidate(0, "cmp_invert", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + (flipped,) + r.guard[i + 1 :]), f"invert {l.dsl()} in {r.name} ({op})")))
     for e in mentioned:
-        if isinstance(e, ir.Relation) and e.kind == "pred":
+        if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field"):
             out += _pred_cmp_inversions(e)
+            out += _clause_literal_adds(e, sig)
     for n in hot_thresholds:
         out += _threshold_moves(thresholds[n], 1)
 
@@ -199,6 +207,9 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
     for n, t in thresholds.items():
         if n not in hot_thresholds:
             out += _threshold_moves(t, 2)
+    for e in kb.entries:  # comparisons of the other derived predicates
+        if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field") and e.key not in mentioned_keys:
+            out += _pred_cmp_inversions(e, 2)
 
     # rank 3: monitors
     out += _monitors(kb, sites, sig, thresholds)
@@ -207,23 +218,66 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
     out += _new_rules(kb, sites, sig)
     out += _step_swaps(kb)
     out.sort(key=lambda c: c.rank)  # stable: evidence order within a rank
-    return out
+    seen: set[str] = set()
+    unique = []
+    for c in out:  # the same edit from two sites: keep its first (lowest-rank) occurrence
+        d = c.digest()
+        if d not in seen:
+            seen.add(d)
+            unique.append(c)
+    return unique
 
 
 def _loose(text: str) -> str:
     return "".join(ch for ch in text if not ch.isspace())
 
 
-def _pred_cmp_inversions(e: ir.Relation) -> list[Candidate]:
+def _pred_cmp_inversions(e: ir.Relation, rank: int = 0) -> list[Candidate]:
     out = []
     for ci, c in enumerate(e.clauses):
         for i in _cmp_lits(c.body):
             l = c.body[i]
-            body = c.body[:i] + (ir.Cmp(NEGATE[l.op], l.left, l.right),) + c.body[i + 1 :]
-            clauses = e.clauses[:ci] + (replace(c, body=body),) + e.clauses[ci + 1 :]
-            new = replace(e, clauses=clauses, annotations=())
-            out.append(Candidate(0, "cmp_invert", _diff("modify_predicate", e.key, "clauses", new.dsl(), f"invert {l.dsl()} in {e.name}")))
+            for op in _flips(l.op):
+                body = c.body[:i] + (ir.Cmp(op, l.left, l.right),) + c.body[i + 1 :]
+                clauses = e.clauses[:ci] + (replace(c, body=body),) + e.clauses[ci + 1 :]
+                new = replace(e, clauses=clauses, annotations=())
+                out.append(Candidate(rank, "cmp_invert", _diff("modify_predicate", e.key, "clauses", new.dsl(), f"invert {l.dsl()} in {e.name} ({op})")))
     return out
+
+
+def _var_counts(lits, head=None) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    atoms = [l.atom for l in lits if isinstance(l, ir.AtomLit)] + ([head] if head is not None else [])
+    for a in atoms:
+        for t in a.args:
+            if isinstance(t, ir.Var) and t.name != "_":
+                counts[t.name] = counts.get(t.name, 0) + 1
+    return counts
+
+
+def _clause_literal_adds(e: ir.Relation, sig: dict) -> list[Candidate]:
+    """A literal added to a clause of a derived predicate: rank 1 when it constrains a variable
+    the clause mentions only once (a clause that lost a literal often leaves one), else rank 2."""
+    out: list[Candidate] = []
+    for ci, c in enumerate(e.clauses):
+        vt = var_types(c.body, sig)
+        counts = _var_counts(c.body, c.head)
+        present = {l.atom for l in c.body if isinstance(l, ir.AtomLit)}
+        for pred, types in sig.items():
+            if pred == e.name or pred == "did" or pred.startswith("k_"):
+                continue
+            for args in _fillings(types, vt, max_vars=2):
+                atom = ir.Atom(pred, args)
+                if atom in present:
+                    continue
+                lonely = any(isinstance(a, ir.Var) and counts.get(a.name) == 1 for a in args)
+                for neg in (False, True):
+                    lit = ir.AtomLit(atom, negated=neg)
+                    clauses = e.clauses[:ci] + (replace(c, body=c.body + (lit,)),) + e.clauses[ci + 1 :]
+                    new = replace(e, clauses=clauses, annotations=())
+                    out.append(Candidate(1 if lonely and not neg else 2, "clause_add", _diff("modify_predicate", e.key, "clauses", new.dsl(), f"add {lit.dsl()} to clause {ci + 1} of {e.name}")))
+    out.sort(key=lambda c: c.rank)
+    return out[:MAX_LITERAL_ADDS]
 
 
 def _threshold_moves(t: ir.Threshold, rank: int) -> list[Candidate]:
@@ -358,7 +412,10 @@ def _new_rules(kb: ir.KB, sites: list[Site], sig: dict, as_monitor: bool = False
             action = ir.Action(o.name, tuple(ir.Var(p.var) for p in o.params))
             singles = [ir.AtomLit(ir.Atom(p, args)) for p, t in preds for args in _covering(t, list(o.params))] if o.params else [ir.AtomLit(ir.Atom(p, ())) for p, t in preds if not t]
             guards: list[tuple] = [(l,) for l in singles]
-            if not as_monitor:
+            if as_monitor:  # the site's 0-ary observations (e.g. "nothing happens") first: a monitor on what went wrong there
+                zero = sorted({f[0] for f in s.point.facts if len(f) == 1 and sig.get(f[0]) == ()})
+                guards = [(ir.AtomLit(ir.Atom(z, ())),) + g for z in zero for g in guards] + guards
+            else:
                 vt = {p.var: p.type for p in o.params}
                 for l in singles[:6]:
                     for p, t in preds:

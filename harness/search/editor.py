@@ -33,6 +33,7 @@ from kintsugi.syntax import kb_from_text
 from ..editor_base import Editor, EditorError, Round
 from ..evidence import FILE_NAME, FailurePoint, read_points
 from .candidates import Candidate, Site, generate
+from .quick import outcome
 
 MAX_SCREEN = 600
 
@@ -115,6 +116,7 @@ class SearchEditor(Editor):
             sites.append(Site(p, d))
             states.append(st)
         before = [(s.decision.status, s.decision.action) for s in sites]
+        n_fail = sum(1 for s in sites if s.point.reason != "progress")  # _spread's points come first
         cands = self._order(generate(kb, sites))
         row["generated"] = len(cands)
         sha = kb_sha(kb)
@@ -135,7 +137,7 @@ class SearchEditor(Editor):
             else:
                 row["screened"] += 1
                 screened[c.kind] = screened.get(c.kind, 0) + 1
-                changed = self.prescreen(kb, c, states, before)
+                changed = self.prescreen(kb, c, states, before, n_fail)
                 self._screen_cache[key] = changed
             if changed is None:
                 row["apply_failed"] += 1
@@ -162,8 +164,10 @@ class SearchEditor(Editor):
         self.proposals.append(diff)
         return diff
 
-    def prescreen(self, kb, cand: Candidate, states: list[State], before: list[tuple]) -> list[int] | None:
-        """Indices of the failure states where the candidate decides differently; None if it does not apply."""
+    def prescreen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None) -> list[int] | None:
+        """Indices of the failure states where the candidate decides differently; None if it does not apply.
+        With ``n_fail`` (the first n_fail states are failure points, the rest progress points),
+        the progress points are decided only when some failure point changed."""
         try:
             new, _audit = apply(kb, parse_diff(cand.diff))
             engine = Engine(check(new))
@@ -171,13 +175,12 @@ class SearchEditor(Editor):
             return None
         changed = []
         for i, st in enumerate(states):
-            try:
-                d = engine.decide(st, validate=False, trace=False)
-                now = (d.status, d.action)
-            except KintsugiError:
-                now = ("error", None)
+            o = outcome(engine, st)
+            now = (o[0], o[1]) if o[0] != "error" else ("error", None)
             if now != before[i]:
                 changed.append(i)
+            if n_fail is not None and i + 1 == n_fail and not changed:
+                break
         return changed
 
     def _order(self, cands: list[Candidate]) -> list[Candidate]:
@@ -204,12 +207,14 @@ class SearchEditor(Editor):
 
 
 def _spread(points: list[FailurePoint], n: int) -> list[FailurePoint]:
-    """At most n points, round-robin over episodes: each episode's last progress first, then its last step, ..."""
+    """At most n points, diverse: grouped by (reason, rule that fired there), groups in reason
+    order (last progress, last step, invalid, effect, monitor) then evidence order, taken
+    round-robin (episodes that fail the same way give one site each before any gives two)."""
     order = {"last_progress": 0, "last": 1, "invalid": 2, "effect": 2, "monitor": 3}
-    by_ep: dict[str, list[FailurePoint]] = {}
+    groups: dict[tuple, list[FailurePoint]] = {}
     for p in points:
-        by_ep.setdefault(p.episode_id, []).append(p)
-    queues = [sorted(v, key=lambda p: order[p.reason]) for v in by_ep.values()]
+        groups.setdefault((order[p.reason], p.reason, p.rule or "", p.action or ""), []).append(p)
+    queues = [groups[k] for k in sorted(groups, key=lambda k: (k[0], list(groups).index(k)))]
     out: list[FailurePoint] = []
     while len(out) < n and any(queues):
         for q in queues:
