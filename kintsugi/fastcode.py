@@ -58,7 +58,12 @@ class _Writer:
         self.cached.append(name)
         # a relation already in this evaluation is read from its dict (what ev.rel does first;
         # a relation object is never false)
-        self.emit(f"if {name} is None: {name} = (rg({key!r}) or ev.rel({key!r})).{what}")
+        rel = f"(rg({key!r}) or ev.rel({key!r}))"
+        if what.startswith("index("):  # an index built already is read without calling Rel.index
+            pos = what[len("index("):-1]
+            self.emit(f"if {name} is None: {name} = ((_r := {rel})._idx or NOIDX).get({pos}) or _r.{what}")
+        else:
+            self.emit(f"if {name} is None: {name} = {rel}.{what}")
         return name
 
     def _atomic(self, code: str) -> str:
@@ -275,6 +280,7 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
     scope = dict(helpers)
     scope["K"] = w.consts
     scope["ONCE"] = (0,)
+    scope["NOIDX"] = {}  # never written: a relation without indexes yet
     exec(compile(src, f"<clause {head.pred}>", "exec"), scope)  # noqa: S102 - generated from the checked KB
     fn = scope["clause"]
     fn.source = src

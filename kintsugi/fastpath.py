@@ -297,7 +297,11 @@ class Evaluation:
                 r = rels[got[0]] = Rel()
             r.tuples.add(got[1])
             prev_all.add(got[2])
-        self.rels[("prev", 1)] = Rel(prev_all)
+        rels[("prev", 1)] = Rel(prev_all)
+        if fp.static:  # the static relations computed so far are read from the dict, like the state's
+            merged = dict(fp.static)
+            merged.update(rels)
+            self.rels = merged
         self._fs: dict[tuple, frozenset] = {}
         #: input keys -> their contents as frozensets (False: too large to memoise)
         self._parts: dict[tuple, Any] = {}
