@@ -214,7 +214,8 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
     # rank 3: monitors
     out += _monitors(kb, sites, sig, thresholds)
 
-    # ranks 4-5: new rules, step swaps
+    # rank 2: new rules from the KB's own guards for an action; ranks 4-5: synthesised rules, step swaps
+    out += _derived_rules(kb, sites)
     out += _new_rules(kb, sites, sig)
     out += _step_swaps(kb)
     out.sort(key=lambda c: c.rank)  # stable: evidence order within a rank
@@ -405,8 +406,21 @@ def _new_rules(kb: ir.KB, sites: list[Site], sig: dict, as_monitor: bool = False
     out: list[Candidate] = []
     preds = [(p, t) for p, t in sig.items() if p != "did" and not p.startswith("k_")]
     ops = [o for o in kb.by_kind("operator") if isinstance(o, ir.Operator)]
+    # operators a monitor or recovery rule fell back on at a site: a rule doing that up front ranks 2
+    recovered: dict[str, int] = {}
+    for s in sites:
+        if s.decision.action and str(s.decision.rule_key or "").startswith("L5."):
+            op = s.decision.action.split("(")[0]
+            recovered[op] = recovered.get(op, 0) + 1
+    ops.sort(key=lambda o: -recovered.get(o.name, 0))  # the most frequent fallback first
     seen_payloads: set[str] = set()
-    for s in sites[:1] if not as_monitor else sites:
+    slots: list[int] = []
+    chosen = []
+    for s in sites:  # new rules: slotted above the winners of the first two sites that differ
+        if as_monitor or (_slot(kb, [s]) not in slots and len(slots) < 2):
+            chosen.append(s)
+            slots.append(_slot(kb, [s]))
+    for s in chosen:
         prio = _slot(kb, [s])
         for o in ops:
             action = ir.Action(o.name, tuple(ir.Var(p.var) for p in o.params))
@@ -434,11 +448,59 @@ def _new_rules(kb: ir.KB, sites: list[Site], sig: dict, as_monitor: bool = False
                 else:
                     name = f"Syn{_camel(o.name)}{tag}"
                     payload = f"rule {name} priority {prio} when {body} do {action.dsl()}."
-                    c = Candidate(4 if len(g) == 1 else 5, "rule", _diff("add_rule", f"L4.rule.{name}", "", payload, f"new rule {body} -> {action.dsl()}"))
+                    c = Candidate((2 if o.name in recovered else 4) if len(g) == 1 else 5, "rule", _diff("add_rule", f"L4.rule.{name}", "", payload, f"new rule {body} -> {action.dsl()}"))
                 if payload not in seen_payloads:
                     seen_payloads.add(payload)
                     out.append(c)
+    out.sort(key=lambda c: c.rank)  # one-literal guards of every operator before any two-literal one
     return out[:MAX_RULES]
+
+
+def _binds(lits, action: ir.Action) -> bool:
+    bound = {a.name for l in lits if isinstance(l, ir.AtomLit) and not l.negated for a in l.atom.args if isinstance(a, ir.Var)}
+    return all(a.name in bound for a in action.args if isinstance(a, ir.Var) and a.name != "_")
+
+
+def _derived_rules(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
+    """New L4 rules whose guard the KB already states for that action: an operator's
+    precondition; a monitor's trigger (the recovery done up front); the guard of a rule,
+    recovery or monitor with that action minus one literal (a more general sibling)."""
+    sources: list[tuple[str, tuple, ir.Action]] = []
+    for o in kb.by_kind("operator"):
+        if isinstance(o, ir.Operator) and o.pre:
+            sources.append((f"{o.name}'s precondition", tuple(o.pre), ir.Action(o.name, tuple(ir.Var(p.var) for p in o.params))))
+    for e in kb.entries:
+        if isinstance(e, ir.Monitor) and e.recover_action is not None:
+            sources.append((f"{e.name}'s trigger", tuple(e.trigger), e.recover_action))
+    for e in kb.entries:
+        lits, action = None, None
+        if isinstance(e, (ir.Rule, ir.Recovery)):
+            lits, action = tuple(e.guard), e.action
+        elif isinstance(e, ir.Monitor) and e.recover_action is not None:
+            lits, action = tuple(e.trigger), e.recover_action
+        if lits and len(lits) >= 2:
+            for j in range(len(lits)):
+                sources.append((f"{e.name} without {lits[j].dsl()}", lits[:j] + lits[j + 1 :], action))
+    slots: list[int] = []
+    for s in sites:
+        p = _slot(kb, [s])
+        if p not in slots and len(slots) < 2:
+            slots.append(p)
+    out: list[Candidate] = []
+    seen: set[str] = set()
+    for prio in slots:
+        for why, lits, action in sources:
+            if not lits or not _binds(lits, action):
+                continue
+            body = ir.body_dsl(lits)
+            tag = hashlib.sha256(f"{action.dsl()}|{body}".encode()).hexdigest()[:6]
+            name = f"Syn{_camel(action.name)}{tag}"
+            payload = f"rule {name} priority {prio} when {body} do {action.dsl()}."
+            if payload in seen:
+                continue
+            seen.add(payload)
+            out.append(Candidate(2, "rule", _diff("add_rule", f"L4.rule.{name}", "", payload, f"new rule from {why}: {body} -> {action.dsl()}")))
+    return out
 
 
 def _step_swaps(kb: ir.KB) -> list[Candidate]:

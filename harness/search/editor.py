@@ -11,7 +11,7 @@ rollout. Of the candidates that pass (at most ``quota`` of each kind, screening 
 ``kind_screen`` of each kind), the one of the lowest rank with the best score is proposed:
 failed episodes whose decision it changes, minus earlier decisions that made progress
 (``progress`` points) which it changes too (ties: evidence order); the gate decides. Each rejection
-by the gate demotes that kind of edit by one rank; an accepted edit halves the demotions. Screen
+by the gate demotes that kind of edit by two ranks; an accepted edit halves the demotions. Screen
 results are cached per KB version, so a rejected proposal makes the next round cheap.
 
 Deterministic for a given seed: the seed only permutes candidates of equal rank and kind.
@@ -36,6 +36,8 @@ from .candidates import Candidate, Site, generate
 from .quick import outcome
 
 MAX_SCREEN = 600
+#: ranks a kind of edit is demoted by for each rejection by the gate
+PENALTY = 2
 
 
 class SearchEditor(Editor):
@@ -96,7 +98,7 @@ class SearchEditor(Editor):
             if rnd.feedback.startswith("accepted"):
                 self._penalty = {k: v // 2 for k, v in self._penalty.items() if v // 2}
             else:
-                self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + 1
+                self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + PENALTY
             self._last_kind = None
         row = {"round": rnd.number, "points": len(points), "generated": 0, "screened": 0, "no_change": 0, "apply_failed": 0, "already_tried": 0}
         self.stats.append(row)
