@@ -65,8 +65,20 @@ class FastModel(Model):
     """:class:`kintsugi.proof.Model` over a fast-path evaluation (atoms computed on demand)."""
 
     def __init__(self, ev: Any, inputs: set[str]):
-        super().__init__(_Ctl(self), inputs)
+        self._ctl: _Ctl | None = None
+        super().__init__(None, inputs)  # the atoms view (ctl) is made on first use: a no-proof decision reads the tuples
         self.ev = ev
+
+    @property
+    def ctl(self) -> "_Ctl":  # type: ignore[override]
+        c = self._ctl
+        if c is None:
+            c = self._ctl = _Ctl(self)
+        return c
+
+    @ctl.setter
+    def ctl(self, value: "_Ctl | None") -> None:
+        self._ctl = value
 
     def _by_signature(self, pred: str, arity: int) -> list[clingo.Symbol]:
         key = (pred, arity)
