@@ -1,6 +1,6 @@
 """Clause bodies of the fast path compiled to Python functions.
 
-``compile_clause(clause) -> fn(ev) -> [head tuple, ...]`` writes one function per
+``compile_clause(clause) -> fn(ev) -> {head tuple, ...}`` writes one function per
 compiled clause: the body's positive atoms become nested loops over the relations
 (``ev.rel(key)``, indexed on the arguments bound at that point), variables are Python
 locals, every other literal is a test that skips to the next binding. The literal order
@@ -140,7 +140,7 @@ class _Writer:
 
 
 def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[str, Any], delta_at: int | None = None):
-    """A function ``fn(ev) -> list of head tuples`` for a clause whose body is already in
+    """A function ``fn(ev) -> set of head tuples`` (a new set per call) for a clause whose body is already in
     evaluation order (:class:`kintsugi.fastpath.Plan`'s order). With ``delta_at`` the
     positive atom at that position reads ``ev.rel((DELTA, pred, arity))`` instead, the
     tuples new in the last round of a semi-naive fixpoint (:mod:`kintsugi.fastrec`)."""
@@ -274,9 +274,9 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
     w.emit("for _once in ONCE:")
     w.depth += 1
     literals(body_order, bound, delta_at)
-    _emit_collect(w, [w.expr(a, bound) for a in head.args], "out.append")
+    _emit_collect(w, [w.expr(a, bound) for a in head.args], "out.add")
     pre = "".join(f"    {name} = None\n" for name in w.cached) + ("    rg = ev.rels.get\n" if w.cached else "")
-    src = "def clause(ev):\n    out = []\n" + pre + "\n".join(w.lines) + "\n    return out\n"
+    src = "def clause(ev):\n    out = set()\n" + pre + "\n".join(w.lines) + "\n    return out\n"
     scope = dict(helpers)
     scope["K"] = w.consts
     scope["ONCE"] = (0,)

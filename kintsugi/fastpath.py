@@ -105,9 +105,24 @@ _LATER = object()
 
 
 def _functions(clauses: list[_Clause]) -> list:
-    """What computes each clause's head tuples: its written function, else its plan (through
-    ``heads``); called after every clause has been evaluated once (so written if it can be)."""
-    return [c.fn if c.fn is not None and c.fn is not _LATER else c.heads for c in clauses]
+    """What computes each clause's head tuples as a new set: its written function, else its
+    plan (through ``heads``); called after every clause has been evaluated once (so written if
+    it can be)."""
+    return [c.fn if c.fn is not None and c.fn is not _LATER else _as_set(c.heads) for c in clauses]
+
+
+def _as_set(heads):
+    return lambda ev: set(heads(ev))
+
+
+def _union(fns: list, ev: "Evaluation") -> set:
+    """The head tuples of every function of ``fns`` (each returns a new set) in one set."""
+    if not fns:
+        return set()
+    out = fns[0](ev)
+    for fn in fns[1:]:
+        out |= fn(ev)
+    return out
 _STATIC, _SELECT, _FIRES, _DYNAMIC, _NONE, _CAND = (object() for _ in range(6))
 
 
@@ -319,15 +334,8 @@ class Evaluation:
             st = node.stats
             if st[2] and node.fns is not None:  # not memoised now (_memo_get), clause functions written (_compute)
                 st[2] -= 1
-                rels = self.rels
-                r = rels[key] = Rel()
-                try:
-                    add = r.tuples.update
-                    for fn in node.fns:
-                        add(fn(self))
-                except BaseException:
-                    rels.pop(key, None)
-                    raise
+                # stored once complete: a non-recursive relation is not read while it is computed
+                r = self.rels[key] = Rel(_union(node.fns, self))
                 return r
             mkey, hit = self._memo_get(key, node)
             if hit is not None:
@@ -406,17 +414,14 @@ class Evaluation:
         members, clauses, recursive = node.members, node.clauses, node.recursive
         if not recursive:  # one member, and no clause reads it: no index to drop
             key = members[0]
+            if node.fns is not None:  # stored once complete, as in rel()
+                store[key] = Rel(_union(node.fns, self))
+                return
             rel = store[key] = Rel()
             try:
-                fns = node.fns
-                if fns is None:
-                    for c in clauses:
-                        rel.tuples.update(c.heads(self))
-                    node.fns = _functions(clauses)
-                else:
-                    add = rel.tuples.update
-                    for fn in fns:
-                        add(fn(self))
+                for c in clauses:
+                    rel.tuples.update(c.heads(self))
+                node.fns = _functions(clauses)
             except BaseException:
                 store.pop(key, None)
                 raise
@@ -469,15 +474,13 @@ class Evaluation:
             else:
                 mkey, got = self._memo_get(key, node)
             if got is None:
-                got = set()
-                fns = node.fns
-                if fns is None:
+                if node.fns is None:
+                    got = set()
                     for c in node.clauses:
                         got.update(c.heads(self))
                     node.fns = _functions(node.clauses)
                 else:
-                    for fn in fns:
-                        got.update(fn(self))
+                    got = _union(node.fns, self)
                 self._remember(mkey, got)
             self.cands[index] = got
         return got
