@@ -182,13 +182,13 @@ def main(argv=None) -> int:
                 cnt["excluded_same_decisions"] += 1
                 log(f"{fault.fault_id} {fault.description}: the same decision on all {screen.n_states} recorded focus states, excluded without a rollout")
                 continue
-        v = LocalVerifier(dom, fb, rebank(protect, dom), smoke=0)
+        v = LocalVerifier(dom, fb, rebank(protect, dom), smoke=0, early_stop=not args.no_early_stop)  # the gate of this fault's repair
         fm = v._evaluate(kb, fb)[0]
         if fm.solved == f0.solved:
             cnt["excluded_same_success"] += 1
             log(f"{fault.fault_id} {fault.description}: focus unchanged ({fm.solved}/{fm.total}), excluded")
             continue
-        rows.append(repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, work))
+        rows.append(repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, work, v))
     table = aggregate(rows, counts, classes)
     out = {
         "domain": args.domain, "kb": KBS[args.domain], "fault_seed": args.seed, "editor_seed": args.editor_seed,
@@ -284,7 +284,7 @@ def _faults(args, base_kb, classes):
         yield Fault(f"drift-{k:03d}", "drift", f"{args.domain} drift {d}", drift=d)
 
 
-def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, work) -> dict:
+def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, work, gatev) -> dict:
     t0 = time.perf_counter()
     fdir = work / fault.fault_id
     fdir.mkdir(parents=True, exist_ok=True)
@@ -292,16 +292,15 @@ def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, wo
     start.write_text(format_kb(kb), encoding="utf-8")
     editor = SearchEditor(args.editor_seed, max_sites=args.max_sites, kind_screen=args.kind_screen, quota=args.quota)
     fb, pb, hb = rebank(focus, dom), rebank(protect, dom), rebank(heldout, dom)
-    gatev = LocalVerifier(dom, fb, pb, smoke=0, early_stop=not args.no_early_stop)
     with open(fdir / "evolve.log", "w") as out:
         res = evolve(
             dom, start, editor, focus=fb.name, protect=pb.name, run_dir=fdir / "run", rounds=args.rounds, smoke=0, workers=1,
             budget_episodes=args.budget_episodes, banks=(fb, pb), max_accepted=args.max_accepted, out=out, verifier=gatev,
         )
     final = load_kb(fdir / "run" / "kb" / "active.kb")
-    v = LocalVerifier(dom, fb, pb, smoke=0, allow_heldout=True)  # measuring the final KB, after the loop
-    ff = v._evaluate(final, fb)[0]
-    pf = v._evaluate(final, pb)[0]
+    ff = gatev._evaluate(final, fb)[0]  # complete measurements (an accepted KB was measured in full by the gate)
+    pf = gatev._evaluate(final, pb)[0]
+    v = LocalVerifier(dom, fb, pb, smoke=0, allow_heldout=True)  # measuring the held-out bank, after the loop
     hf = v._evaluate(final, hb)[0]
     hm = v._evaluate(kb, hb)[0]
     b = res.budget

@@ -391,6 +391,21 @@ def _slot(kb: ir.KB, sites: list[Site]) -> int:
     return max(0, min(prios) - 1) if prios else 10
 
 
+def _slots(kb: ir.KB, sites: list[Site]) -> list[int]:
+    """Priorities for a new rule: just above the winners of the first two sites that differ,
+    then a fallback just below every L4 rule."""
+    slots: list[int] = []
+    for s in sites:
+        p = _slot(kb, [s])
+        if p not in slots and len(slots) < 2:
+            slots.append(p)
+    prios = [r.priority for r in kb.by_kind("rule") if isinstance(r, ir.Rule)]
+    bottom = max(0, min(prios) - 1) if prios else 10
+    if bottom not in slots:
+        slots.append(bottom)
+    return slots
+
+
 def _covering(types: tuple[str, ...], params: list[ir.Param]):
     """Argument tuples of a predicate that bind every operator parameter exactly once."""
     options = []
@@ -414,14 +429,13 @@ def _new_rules(kb: ir.KB, sites: list[Site], sig: dict, as_monitor: bool = False
             recovered[op] = recovered.get(op, 0) + 1
     ops.sort(key=lambda o: -recovered.get(o.name, 0))  # the most frequent fallback first
     seen_payloads: set[str] = set()
-    slots: list[int] = []
-    chosen = []
-    for s in sites:  # new rules: slotted above the winners of the first two sites that differ
-        if as_monitor or (_slot(kb, [s]) not in slots and len(slots) < 2):
-            chosen.append(s)
-            slots.append(_slot(kb, [s]))
-    for s in chosen:
-        prio = _slot(kb, [s])
+    if as_monitor:
+        chosen = [(s, _slot(kb, [s])) for s in sites]
+    else:  # new rules: slotted above the winners of the first two sites that differ, and below every rule
+        chosen = [(sites[0] if sites else None, p) for p in _slots(kb, sites)]
+    for s, prio in chosen:
+        if s is None:
+            continue
         for o in ops:
             action = ir.Action(o.name, tuple(ir.Var(p.var) for p in o.params))
             singles = [ir.AtomLit(ir.Atom(p, args)) for p, t in preds for args in _covering(t, list(o.params))] if o.params else [ir.AtomLit(ir.Atom(p, ())) for p, t in preds if not t]
@@ -481,11 +495,7 @@ def _derived_rules(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
         if lits and len(lits) >= 2:
             for j in range(len(lits)):
                 sources.append((f"{e.name} without {lits[j].dsl()}", lits[:j] + lits[j + 1 :], action))
-    slots: list[int] = []
-    for s in sites:
-        p = _slot(kb, [s])
-        if p not in slots and len(slots) < 2:
-            slots.append(p)
+    slots = _slots(kb, sites)
     out: list[Candidate] = []
     seen: set[str] = set()
     for prio in slots:

@@ -125,33 +125,39 @@ class SearchEditor(Editor):
         passing: list[tuple[int, int, int, Candidate, list[int]]] = []
         screened: dict[str, int] = {}
         passed: dict[str, int] = {}
-        for idx, c in enumerate(cands):
-            if row["screened"] >= self.max_screen:
+        # first pass: at most kind_screen candidates of each kind; when none of them passes,
+        # a second pass screens on in rank order (up to max_screen) until one does
+        for limit in (self.kind_screen, None):
+            for idx, c in enumerate(cands):
+                if row["screened"] >= self.max_screen or (limit is None and passing):
+                    break
+                key = (sha, c.digest())
+                if key in self._tried:
+                    if limit is not None:
+                        row["already_tried"] += 1
+                    continue
+                if passed.get(c.kind, 0) >= self.quota or (limit is not None and screened.get(c.kind, 0) >= limit):
+                    continue
+                if key in self._screen_cache:
+                    changed = self._screen_cache[key]
+                else:
+                    row["screened"] += 1
+                    screened[c.kind] = screened.get(c.kind, 0) + 1
+                    changed = self.prescreen(kb, c, states, before, n_fail)
+                    self._screen_cache[key] = changed
+                if changed is None:
+                    row["apply_failed"] += 1
+                    self._tried.add(key)
+                elif not any(sites[i].point.reason != "progress" for i in changed):
+                    row["no_change"] += 1
+                    self._tried.add(key)
+                else:
+                    passed[c.kind] = passed.get(c.kind, 0) + 1
+                    episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
+                    harmed = sum(1 for i in changed if sites[i].point.reason == "progress")
+                    passing.append((c.rank + self._penalty.get(c.kind, 0), harmed - episodes, idx, c, changed))
+            if passing:
                 break
-            key = (sha, c.digest())
-            if key in self._tried:
-                row["already_tried"] += 1
-                continue
-            if passed.get(c.kind, 0) >= self.quota or screened.get(c.kind, 0) >= self.kind_screen:
-                continue
-            if key in self._screen_cache:
-                changed = self._screen_cache[key]
-            else:
-                row["screened"] += 1
-                screened[c.kind] = screened.get(c.kind, 0) + 1
-                changed = self.prescreen(kb, c, states, before, n_fail)
-                self._screen_cache[key] = changed
-            if changed is None:
-                row["apply_failed"] += 1
-                self._tried.add(key)
-            elif not any(sites[i].point.reason != "progress" for i in changed):
-                row["no_change"] += 1
-                self._tried.add(key)
-            else:
-                passed[c.kind] = passed.get(c.kind, 0) + 1
-                episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
-                harmed = sum(1 for i in changed if sites[i].point.reason == "progress")
-                passing.append((c.rank + self._penalty.get(c.kind, 0), harmed - episodes, idx, c, changed))
         row["wall_s"] = round(time.perf_counter() - t0, 3)
         if not passing:
             return None
