@@ -48,7 +48,7 @@ class Candidate:
     rank: int
     kind: str
     diff: dict = field(hash=False, compare=False)
-    note: str = ""
+    note: object = ""  # e.g. the literal a guard_add adds
 
     def digest(self) -> str:
         import json
@@ -338,7 +338,21 @@ def _literal_adds(kb: ir.KB, r, sig: dict) -> list[Candidate]:
                 continue
             for neg in (False, True):
                 lit = ir.AtomLit(atom, negated=neg)
-                out.append(Candidate(1, "guard_add", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard + (lit,)), f"add {lit.dsl()} to {r.name}")))
+                out.append(Candidate(1, "guard_add", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard + (lit,)), f"add {lit.dsl()} to {r.name}"), note=lit))
+    # first the positive literals that bind an action variable the guard leaves unbound, then
+    # those over a variable the rule mentions once, then the rest (stable)
+    bound = {a.name for l in r.guard if isinstance(l, ir.AtomLit) and not l.negated for a in l.atom.args if isinstance(a, ir.Var)}
+    free = {a.name for a in r.action.args if isinstance(a, ir.Var) and a.name != "_"} - bound
+    counts = _var_counts(r.guard, ir.Atom(r.action.name, tuple(r.action.args)))
+    def key(c: Candidate) -> int:
+        lit = c.note
+        names = {a.name for a in lit.atom.args if isinstance(a, ir.Var)}
+        if not lit.negated and names & free:
+            return 0
+        if names & {v for v, n in counts.items() if n == 1}:
+            return 1
+        return 2
+    out.sort(key=key)
     return out
 
 
