@@ -190,7 +190,6 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
     for e in mentioned:
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field"):
             out += _pred_cmp_inversions(e)
-            out += _clause_literal_adds(e, sig)
     for n in hot_thresholds:
         out += _threshold_moves(thresholds[n], 1)
 
@@ -254,31 +253,6 @@ def _var_counts(lits, head=None) -> dict[str, int]:
             if isinstance(t, ir.Var) and t.name != "_":
                 counts[t.name] = counts.get(t.name, 0) + 1
     return counts
-
-
-def _clause_literal_adds(e: ir.Relation, sig: dict) -> list[Candidate]:
-    """A literal added to a clause of a derived predicate: rank 1 when it constrains a variable
-    the clause mentions only once (a clause that lost a literal often leaves one), else rank 2."""
-    out: list[Candidate] = []
-    for ci, c in enumerate(e.clauses):
-        vt = var_types(c.body, sig)
-        counts = _var_counts(c.body, c.head)
-        present = {l.atom for l in c.body if isinstance(l, ir.AtomLit)}
-        for pred, types in sig.items():
-            if pred == e.name or pred == "did" or pred.startswith("k_"):
-                continue
-            for args in _fillings(types, vt, max_vars=2):
-                atom = ir.Atom(pred, args)
-                if atom in present:
-                    continue
-                lonely = any(isinstance(a, ir.Var) and counts.get(a.name) == 1 for a in args)
-                for neg in (False, True):
-                    lit = ir.AtomLit(atom, negated=neg)
-                    clauses = e.clauses[:ci] + (replace(c, body=c.body + (lit,)),) + e.clauses[ci + 1 :]
-                    new = replace(e, clauses=clauses, annotations=())
-                    out.append(Candidate(1 if lonely and not neg else 2, "clause_add", _diff("modify_predicate", e.key, "clauses", new.dsl(), f"add {lit.dsl()} to clause {ci + 1} of {e.name}")))
-    out.sort(key=lambda c: c.rank)
-    return out[:MAX_LITERAL_ADDS]
 
 
 def _threshold_moves(t: ir.Threshold, rank: int) -> list[Candidate]:

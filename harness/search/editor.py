@@ -63,6 +63,8 @@ class SearchEditor(Editor):
         #: kinds of edit the gate rejected since the last acceptance (each rejection demotes the kind one rank)
         self._penalty: dict[str, int] = {}
         self._last_kind: str | None = None
+        #: (KB sha, evidence digest) -> sites, their states and decisions, candidates (last round's only)
+        self._generated: dict = {}
 
     # ---------------------------------------------------------------- file access (logged)
     def _read(self, rnd: Round, path: Path) -> str:
@@ -105,23 +107,12 @@ class SearchEditor(Editor):
         if not points:
             row["wall_s"] = round(time.perf_counter() - t0, 3)
             return None
-        base = Engine(check(kb))
-        sites: list[Site] = []
-        states: list[State] = []
-        keep = [p for p in points if p.reason == "progress"][: self.max_sites]
-        for p in _spread([p for p in points if p.reason != "progress"], self.max_sites) + keep:
-            st = State.of(p.facts, p.prev)
-            try:
-                d = base.decide(st, why_not=True)
-            except KintsugiError:
-                continue
-            sites.append(Site(p, d))
-            states.append(st)
-        before = [(s.decision.status, s.decision.action) for s in sites]
-        n_fail = sum(1 for s in sites if s.point.reason != "progress")  # _spread's points come first
-        cands = self._order(generate(kb, sites))
-        row["generated"] = len(cands)
         sha = kb_sha(kb)
+        gkey = (sha, hash(tuple(json.dumps(p.to_json(), sort_keys=True) for p in points)))
+        if gkey not in self._generated:  # the same KB and evidence as last round (a rejection): reuse
+            self._generated = {gkey: self._sites_and_candidates(kb, points)}
+        sites, states, before, n_fail, cands = self._generated[gkey]
+        row["generated"] = len(cands)
         passing: list[tuple[int, int, int, Candidate, list[int]]] = []
         screened: dict[str, int] = {}
         passed: dict[str, int] = {}
@@ -171,6 +162,23 @@ class SearchEditor(Editor):
         row.update(proposed=c.kind, rank=c.rank, changed_points=len(changed), changed_episodes=-_neg)
         self.proposals.append(diff)
         return diff
+
+    def _sites_and_candidates(self, kb, points: list[FailurePoint]) -> tuple:
+        base = Engine(check(kb))
+        sites: list[Site] = []
+        states: list[State] = []
+        keep = [p for p in points if p.reason == "progress"][: self.max_sites]
+        for p in _spread([p for p in points if p.reason != "progress"], self.max_sites) + keep:
+            st = State.of(p.facts, p.prev)
+            try:
+                d = base.decide(st, why_not=True)
+            except KintsugiError:
+                continue
+            sites.append(Site(p, d))
+            states.append(st)
+        before = [(s.decision.status, s.decision.action) for s in sites]
+        n_fail = sum(1 for s in sites if s.point.reason != "progress")  # _spread's points come first
+        return sites, states, before, n_fail, self._order(generate(kb, sites))
 
     def prescreen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None) -> list[int] | None:
         """Indices of the failure states where the candidate decides differently; None if it does not apply.
