@@ -210,5 +210,7 @@ def _explain_steps(engine: Engine, steps: list[tuple[State, dict]], budgets: Bud
             entry["state"] = state.to_json()
         except KintsugiError as e:
             entry["error"] = str(e)
+        except Exception as e:  # an explanation that fails (e.g. an integer beyond clingo's 32 bits in a proof) is recorded, never fatal
+            entry["error"] = _simulator_error(e, "explanation")
         out.append(entry)
     return out
