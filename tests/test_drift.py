@@ -172,3 +172,14 @@ def test_textcraft_yield_and_swap():
     hit = [k for k in full if f" {o}" in full[k] and full[k] != swapped[k]]
     assert hit
     assert all(f" {n}" in swapped[k] for k in hit)
+
+
+def test_command_line_runs_a_drifted_world_with_a_threshold_set(capsys):
+    d = _drift()
+    assert d.main(["--domain", "kitchen", "--drift", "none", "--drift", "slowheat8", "--bank", "seed:0-5", "--threshold", "patience=12"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("none: seed:0-5 ") and out[1].startswith("kitchen~slowheat8: seed:0-5 ")
+    assert d.main(["--domain", "kitchen", "--drift", "slowheat99"]) == 2
+    assert d.main(["--domain", "kitchen", "--drift", "none", "--threshold", "patience=99"]) == 2
+    assert "outside [2, 20]" in capsys.readouterr().err
+    assert d.main(["--domain", "kitchen", "--drift", "none", "--bank", "heldout"]) == 2

@@ -30,6 +30,12 @@ Drift kinds (the instances of each domain are drawn from seeded ranges, :func:`d
   recipes exactly as the game prints them (the KB reads what it is shown).
 
 ALFWorld drift is not implemented (see benchmarks/RESULTS.md).
+
+Run a KB in drifted worlds (train/dev banks only), optionally with thresholds set::
+
+    python benchmarks/repair/drift.py --domain kitchen --drift slowtools9 --bank seed:0-29 --threshold patience=10
+
+Exit codes: 0 done, 2 a bad argument (unknown drift, threshold or bank).
 """
 
 from __future__ import annotations
@@ -348,3 +354,71 @@ def register(domain: str, drift: str) -> str:
     sys.modules[mod.__name__] = mod
     registry.BUILTIN_DOMAINS[name] = mod.__name__
     return name
+
+
+# ----------------------------------------------------------------------------- command line
+
+
+def with_thresholds(kb, settings: list[str]):
+    """The KB with ``name=value`` thresholds set (within their declared bounds)."""
+    from dataclasses import replace
+
+    from kintsugi import ir
+
+    by_name = {e.name: e for e in kb.entries if isinstance(e, ir.Threshold)}
+    new = {}
+    for s in settings:
+        name, _, value = s.partition("=")
+        if name not in by_name or not value.lstrip("-").isdigit():
+            raise ValueError(f"bad --threshold {s!r} (thresholds: {', '.join(sorted(by_name))})")
+        t = by_name[name]
+        if not t.lo <= int(value) <= t.hi:
+            raise ValueError(f"--threshold {s!r} is outside [{t.lo}, {t.hi}]")
+        new[t.key] = replace(t, value=int(value))
+    return kb.replace_entries(tuple(new.get(e.key, e) for e in kb.entries))
+
+
+def main(argv=None) -> int:
+    import argparse
+    from pathlib import Path
+
+    from kintsugi.gate import load_kb
+    from kintsugi.verifier import Bank, Verifier
+
+    kbs = {"kitchen": "kb/examples/kitchen.kb", "textcraft": "kb/textcraft/textcraft.kb", "metaworld": "kb/metaworld/metaworld.kb"}
+    ap = argparse.ArgumentParser(description="Run a KB in drifted worlds of the repair benchmark.")
+    ap.add_argument("--domain", required=True, choices=sorted(kbs))
+    ap.add_argument("--drift", action="append", default=[], help="a drift name (repeatable; 'none' = the undrifted world; default: every drift)")
+    ap.add_argument("--bank", action="append", default=[], help="a train/dev bank (repeatable)")
+    ap.add_argument("--kb", help="the KB (default: the domain's KB of the repair benchmark)")
+    ap.add_argument("--threshold", action="append", default=[], help="NAME=VALUE (repeatable)")
+    ap.add_argument("--list", action="store_true", help="list the domain's drifts and exit")
+    args = ap.parse_args(argv)
+    if args.list:
+        print("\n".join(DRIFTS[args.domain]))
+        return 0
+    root = Path(__file__).resolve().parents[2]
+    try:
+        kb = with_thresholds(load_kb(Path(args.kb) if args.kb else root / kbs[args.domain]), args.threshold)
+        names = [d if d == "none" else register(args.domain, d) for d in (args.drift or DRIFTS[args.domain])]
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for name in names:
+        dom = args.domain if name == "none" else name
+        cells = []
+        for b in args.bank or ["seed:0-9"]:
+            bank = Bank(dom, b)
+            try:
+                m = Verifier(dom, bank, bank, smoke=0)._evaluate(kb, bank)[0]
+            except Exception as e:  # a held-out bank is refused; an unknown bank is an error
+                print(f"error: {e}", file=sys.stderr)
+                return 2
+            cells.append(f"{b} {m.solved}/{m.total}")
+        print(f"{name}: {', '.join(cells)}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
+    sys.exit(main())
