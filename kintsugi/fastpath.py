@@ -123,6 +123,8 @@ def _union(fns: list, ev: "Evaluation") -> set:
     for fn in fns[1:]:
         out |= fn(ev)
     return out
+
+
 _STATIC, _SELECT, _FIRES, _DYNAMIC, _NONE, _CAND = (object() for _ in range(6))
 
 
