@@ -389,7 +389,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Run a KB in drifted worlds of the repair benchmark.")
     ap.add_argument("--domain", required=True, choices=sorted(kbs))
     ap.add_argument("--drift", action="append", default=[], help="a drift name (repeatable; 'none' = the undrifted world; default: every drift)")
-    ap.add_argument("--bank", action="append", default=[], help="a train/dev bank (repeatable)")
+    ap.add_argument("--bank", action="append", default=[], help="a train/dev bank, or 'focus' / 'protect': the repair benchmark's banks of the domain (repeatable)")
+    ap.add_argument("--tasks", type=int, help="metaworld focus/protect: only the first N MT10 tasks")
     ap.add_argument("--kb", help="the KB (default: the domain's KB of the repair benchmark)")
     ap.add_argument("--threshold", action="append", default=[], help="NAME=VALUE (repeatable)")
     ap.add_argument("--list", action="store_true", help="list the domain's drifts and exit")
@@ -408,13 +409,18 @@ def main(argv=None) -> int:
         dom = args.domain if name == "none" else name
         cells = []
         for b in args.bank or ["seed:0-9"]:
-            bank = Bank(dom, b)
+            if b in ("focus", "protect"):
+                import run as bench  # the benchmark's bank definitions (run.py imports this module)
+
+                bank = bench.rebank(bench.banks_for(args.domain, args)[0 if b == "focus" else 1], dom)
+            else:
+                bank = Bank(dom, b)
             try:
                 m = Verifier(dom, bank, bank, smoke=0)._evaluate(kb, bank)[0]
             except Exception as e:  # a held-out bank is refused; an unknown bank is an error
                 print(f"error: {e}", file=sys.stderr)
                 return 2
-            cells.append(f"{b} {m.solved}/{m.total}")
+            cells.append(f"{bank.name} {m.solved}/{m.total}")
         print(f"{name}: {', '.join(cells)}", flush=True)
     return 0
 
