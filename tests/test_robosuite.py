@@ -256,3 +256,32 @@ def test_lift_one_seed_is_solved_by_the_kb(lift_env, domain, engine):
     rec = run_episode(engine, domain, spec, keep_log=False)
     assert rec.error is None
     assert rec.success and rec.steps < 150
+
+
+def _pick_obs(**objects):
+    """A PickPlace observation: the hand high over the bins, objects name -> ((x, y, z) m, yaw deg)."""
+    obs = {k: v for k, v in _obs().items() if not k.startswith(("cube", "gripper_to"))}
+    for name, (pos, yaw) in objects.items():
+        obs[f"{name}_pos"] = np.array(pos)
+        obs[f"{name}_quat"] = np.array(_quat_z(yaw))
+    return obs
+
+
+def _turn(engine, task, **objects):
+    d = engine.decide(State.of(O.raw_facts(_pick_obs(**objects), task), ()))
+    assert d.status == "action" and d.action.startswith("hover(")
+    return next(c for c in d.calls if c.name == "rotate_to_yaw").args
+
+
+def test_pick_grasp_yaw_takes_the_turn_window_and_a_free_finger_line(engine):
+    # in the open middle of the bin: the carton's own yaw modulo its 90-degree symmetry, in [-80, 10)
+    assert _turn(engine, "pick_place_milk", Milk=((0.10, -0.25, 0.885), 30.0)) == (-60, 360)
+    # the cereal box (symmetry 180) at yaw -92: the yaw the wrist still holds over the goal bin, 88
+    assert _turn(engine, "pick_place_cereal", Cereal=((0.10, -0.25, 0.90), -92.0)) == (88, 360)
+    # 60 mm from the bin's near wall (x -90): the fingers open along world y (hand yaw 0)
+    assert _turn(engine, "pick_place_milk", Milk=((-0.03, -0.25, 0.885), 30.0)) == (0, 360)
+    # the cereal placed, the can next: alone it keeps the hand's yaw (0); with the milk 50 mm
+    # along y the fingers open along world x instead (hand yaw 90), clear of the carton
+    placed = {"Cereal": ((0.0, 0.40, 0.857), 0.0), "Bread": ((0.20, -0.40, 0.845), 0.0)}
+    assert _turn(engine, "pick_place", Can=((0.15, -0.15, 0.86), 0.0), Milk=((0.0, -0.40, 0.885), 0.0), **placed) == (0, 360)
+    assert _turn(engine, "pick_place", Can=((0.15, -0.15, 0.86), 0.0), Milk=((0.15, -0.10, 0.885), 0.0), **placed) == (90, 360)
