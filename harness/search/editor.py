@@ -8,7 +8,8 @@ with why-not), generates candidates (:mod:`.candidates`), and pre-screens them i
 a candidate is applied (pure, type-checked) and the failure states are decided again
 with it; a candidate that changes the action at no failure point is skipped without a
 rollout. Of the candidates that pass (at most ``quota`` of each kind, screening at most
-``kind_screen`` of each kind), the one of the lowest rank with the best score is proposed:
+``kind_screen`` of each kind; when none passes, 4x and then 16x as many of each kind, at most
+``max_screen`` in all), the one of the lowest rank with the best score is proposed:
 failed episodes whose decision it changes, minus earlier decisions that made progress
 (``progress`` points) which it changes too (ties: evidence order); the gate decides. Each rejection
 by the gate demotes that kind of edit by two ranks; an accepted edit halves the demotions. Screen
@@ -117,17 +118,17 @@ class SearchEditor(Editor):
         screened: dict[str, int] = {}
         passed: dict[str, int] = {}
         # first pass: at most kind_screen candidates of each kind; when none of them passes,
-        # a second pass screens on in rank order (up to max_screen) until one does
-        for limit in (self.kind_screen, None):
+        # further passes allow 4x and 16x as many of each kind (up to max_screen in all)
+        for limit in (self.kind_screen, 4 * self.kind_screen, 16 * self.kind_screen):
             for idx, c in enumerate(cands):
-                if row["screened"] >= self.max_screen or (limit is None and passing):
+                if row["screened"] >= self.max_screen or (limit != self.kind_screen and passing):
                     break
                 key = (sha, c.digest())
                 if key in self._tried:
-                    if limit is not None:
+                    if limit == self.kind_screen:
                         row["already_tried"] += 1
                     continue
-                if passed.get(c.kind, 0) >= self.quota or (limit is not None and screened.get(c.kind, 0) >= limit):
+                if passed.get(c.kind, 0) >= self.quota or screened.get(c.kind, 0) >= limit:
                     continue
                 if key in self._screen_cache:
                     changed = self._screen_cache[key]
