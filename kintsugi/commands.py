@@ -52,6 +52,32 @@ def _print_summary(title: str, s: dict) -> None:
             print(f"  {fam:<40} {v['solved']:>4}/{v['total']:<4} mean steps {v['mean_steps']}", file=sys.stderr)
 
 
+_RATIO_LABELS = {
+    "phase_wall": "wall of the two phases",
+    "episode_wall": "wall per episode",
+    "episode_cpu": "CPU per episode",
+}
+
+
+def _ratios(summary: dict, records: list, n_new: int, stats, bsum: dict, brecs: list[dict]) -> dict:
+    """KB policy / baseline, three ways. The two phases run one after the other, so their
+    wall times see whatever else the machine did meanwhile, and include each side's start-up
+    (worker pools, imports); per episode, each episode's own clock (its environment built
+    inside it on both sides); CPU per episode, the seconds the episodes' processes spent,
+    the one figure a loaded machine does not move."""
+    out = {}
+    if summary.get("wall_s") and bsum.get("wall_s"):
+        out["phase_wall"] = round(summary["wall_s"] / bsum["wall_s"], 3)
+    kb_wall = sum(r.wall_s for r in records) / len(records) if records else 0.0
+    b_wall = sum(float(r.get("wall_s") or 0.0) for r in brecs) / len(brecs) if brecs else 0.0
+    if kb_wall and b_wall:
+        out["episode_wall"] = round(kb_wall / b_wall, 3)
+    b_cpu = [float(r["cpu_s"]) for r in brecs if r.get("cpu_s") is not None]
+    if n_new and stats.cpu_s and b_cpu and sum(b_cpu):
+        out["episode_cpu"] = round((stats.cpu_s / n_new) / (sum(b_cpu) / len(b_cpu)), 3)
+    return out
+
+
 def cmd_run(args) -> int:
     from .backends import BackendConfig, RunStats
     from .runlog import RESUMED, RunLog, load_done, read_manifest
@@ -106,10 +132,11 @@ def cmd_run(args) -> int:
         t1 = time.perf_counter()
         brecs = run_baseline(args.domain, name, specs, workers=args.workers, progress=not args.no_progress)
         bsum = summarize(brecs, wall_s=time.perf_counter() - t1)
+        bsum["kb_over_baseline"] = ratios = _ratios(summary, records, len(new), stats, bsum, brecs)
         baselines[name] = bsum
         _print_summary(f"baseline {name}", bsum)
-        if summary.get("wall_s") and bsum.get("wall_s"):
-            print(f"  wall-time ratio KB/baseline: {summary['wall_s'] / bsum['wall_s']:.2f}x", file=sys.stderr)
+        if ratios:
+            print("  KB/baseline: " + ", ".join(f"{_RATIO_LABELS[k]} {v:.2f}x" for k, v in ratios.items()), file=sys.stderr)
     if baselines:
         summary["baselines"] = baselines
     write_records(out_dir, records, summary)

@@ -11,6 +11,7 @@ import json
 import multiprocessing as mp
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -27,7 +28,16 @@ _WORKER: dict[str, Any] = {}
 
 def _baseline_work(args) -> dict:
     name, spec = args
-    return _WORKER["domain"].baselines()[name](spec)
+    return _timed_baseline(_WORKER["domain"].baselines()[name], spec)
+
+
+def _timed_baseline(fn, spec) -> dict:
+    """One baseline episode, with the CPU seconds its process spent on it (``cpu_s``), the
+    same measure the KB policy's workers report, so the two can be compared under load."""
+    c0 = time.process_time()
+    rec = dict(fn(spec))
+    rec.setdefault("cpu_s", round(time.process_time() - c0, 4))
+    return rec
 
 
 def kb_digest(path: str) -> str:
@@ -77,7 +87,7 @@ def run_baseline(domain_name: str, name: str, specs: list[EpisodeSpec], *, worke
     out: list[dict] = []
     if workers <= 1:
         for spec in specs:
-            out.append(domain.baselines()[name](spec))
+            out.append(_timed_baseline(domain.baselines()[name], spec))
             bar(bool(out[-1].get("success")))
     else:
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")

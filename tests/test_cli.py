@@ -76,3 +76,18 @@ def test_run_kitchen_json(tmp_path, capsys):
     assert data["total"] == 6 and data["zero_llm_calls"] is True
     assert set(data) >= {"solved", "total", "success_rate", "mean_steps", "per_family"}
     assert (tmp_path / "out" / "episodes.jsonl").exists()
+
+
+def test_run_with_a_baseline_reports_three_ratios(tmp_path, capsys):
+    """`--baseline` runs the peer policy on the same episodes and compares the two three
+    ways: whole phases, each episode's own clock, and CPU per episode."""
+    code = main(["run", "--domain", "textcraft", "--bank", "seed:0-5", "--baseline", "all", "--workers", "1", "--no-progress", "--json", "-", "--out", str(tmp_path / "out")])
+    assert code == 0
+    out = capsys.readouterr()
+    data = json.loads(out.out)
+    base = data["baselines"]["recursive_crafter"]
+    assert base["total"] == data["total"] == 6
+    ratios = base["kb_over_baseline"]
+    assert set(ratios) == {"phase_wall", "episode_wall", "episode_cpu"}
+    assert all(v > 0 for v in ratios.values())
+    assert "KB/baseline: wall of the two phases" in out.err and "CPU per episode" in out.err
