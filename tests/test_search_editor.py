@@ -179,3 +179,13 @@ def test_editor_stops_without_failures(tmp_path):
     ed = small_editor()
     res = run(tmp_path, KITCHEN, ed, "run", rounds=3)
     assert res.rounds == [] and ed.proposals == []
+
+
+def test_threshold_order_bisects_after_the_first_steps():
+    from kintsugi.harness.search.candidates import threshold_order
+
+    t = ir.Threshold("near", value=150, lo=5, hi=200)
+    vals = threshold_order(t)
+    assert vals[:4] == [151, 149, 152, 148]  # pattern search first
+    assert vals[4:8] == [77, 175, 5, 200]  # then the midpoints towards each bound, and the bounds
+    assert len(vals) == len(set(vals)) and all(5 <= v <= 200 and v != 150 for v in vals)

@@ -255,10 +255,22 @@ def _var_counts(lits, head=None) -> dict[str, int]:
     return counts
 
 
+def threshold_order(t: ir.Threshold) -> list[int]:
+    """Values to try for a threshold: the pattern search's first steps (+-1, +-2), then
+    bisection towards each bound (the midpoints, the bounds), then the rest of the pattern."""
+    pat = pattern_values(t)
+    coarse = [(t.value + t.lo) // 2, (t.value + t.hi + 1) // 2, t.lo, t.hi]
+    out: list[int] = []
+    for v in pat[:4] + coarse + pat[4:]:
+        if t.lo <= v <= t.hi and v != t.value and v not in out:
+            out.append(v)
+    return out
+
+
 def _threshold_moves(t: ir.Threshold, rank: int) -> list[Candidate]:
     return [
         Candidate(rank, "threshold", _diff("modify_threshold", t.key, "value", {"value": v}, f"pattern search on {t.name}: {t.value} -> {v}"))
-        for v in pattern_values(t)
+        for v in threshold_order(t)
     ]
 
 
