@@ -15,6 +15,19 @@ from kintsugi.registry import get_domain
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(autouse=True)
+def _registry_restored():
+    """Drifted domains are registered for the process; later tests see the registry as it was."""
+    from kintsugi import registry
+
+    saved = dict(registry.BUILTIN_DOMAINS)
+    yield
+    for name in set(registry.BUILTIN_DOMAINS) - set(saved):
+        sys.modules.pop(registry.BUILTIN_DOMAINS[name], None)
+    registry.BUILTIN_DOMAINS.clear()
+    registry.BUILTIN_DOMAINS.update(saved)
+
+
 def _drift():
     if "repair_bench_drift" in sys.modules:
         return sys.modules["repair_bench_drift"]
