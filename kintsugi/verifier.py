@@ -239,19 +239,25 @@ class Verifier:
         more = f" (and {len(lines) - 3} more)" if len(lines) > 3 else ""
         return f"{len(lines)} rollout(s) of the candidate exceeded a budget{more}:\n  " + "\n  ".join(lines[:3])
 
-    def verify(self, base: ir.KB, candidate: ir.KB) -> Verdict:
+    def precheck(self, candidate: ir.KB) -> tuple[Verdict | None, int]:
+        """The checks before any measurement: the candidate type-checks and passes the smoke
+        bank. (a rejection or None, episodes spent)."""
         try:
             check(candidate)
         except KBError as e:
-            return Verdict(False, "apply_failed", e.render())
-        episodes = 0
+            return Verdict(False, "apply_failed", e.render()), 0
         try:
             reason, msg = self._smoke(candidate)
         except KintsugiError as e:
             reason, msg = "execution_failed", str(e)
-        episodes += self.smoke
         if msg:
-            return Verdict(False, reason, msg, eval_episodes=episodes)
+            return Verdict(False, reason, msg, eval_episodes=self.smoke), self.smoke
+        return None, self.smoke
+
+    def verify(self, base: ir.KB, candidate: ir.KB) -> Verdict:
+        rejected, episodes = self.precheck(candidate)
+        if rejected is not None:
+            return rejected
         fb, n1 = self._evaluate(base, self.focus)
         fa, n2 = self._evaluate(candidate, self.focus)
         pb, n3 = self._evaluate(base, self.protect)

@@ -3,16 +3,13 @@ deterministic, registered instance that changes the world as its name says."""
 
 from __future__ import annotations
 
-import importlib.util
 import sys
-from pathlib import Path
 
+import bench_modules
 import pytest
 
 from kintsugi.domain import PrimitiveCall
 from kintsugi.registry import get_domain
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(autouse=True)
@@ -29,13 +26,7 @@ def _registry_restored():
 
 
 def _drift():
-    if "repair_bench_drift" in sys.modules:
-        return sys.modules["repair_bench_drift"]
-    spec = importlib.util.spec_from_file_location("repair_bench_drift", ROOT / "benchmarks/repair/drift.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["repair_bench_drift"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return bench_modules.load("repair_bench_drift", "benchmarks/repair/drift.py")
 
 
 def test_instances_are_seeded_unique_and_plenty():

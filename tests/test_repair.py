@@ -69,16 +69,9 @@ def test_repair_rejects_a_bad_budget(tmp_path, capsys):
 
 
 def _bench():
-    import importlib.util
-    import sys
+    import bench_modules
 
-    if "repair_bench_run" in sys.modules:
-        return sys.modules["repair_bench_run"]
-    spec = importlib.util.spec_from_file_location("repair_bench_run", ROOT / "benchmarks/repair/run.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["repair_bench_run"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return bench_modules.load("repair_bench_run", "benchmarks/repair/run.py")
 
 
 def _with(kb, key, **changes):

@@ -28,7 +28,7 @@ from __future__ import annotations
 from kintsugi import ir
 from kintsugi.checker import check
 from kintsugi.engine import Engine
-from kintsugi.errors import KBError, KintsugiError
+from kintsugi.errors import KintsugiError
 from kintsugi.registry import get_domain
 from kintsugi.runner import EpisodeRecord, run_episode
 from kintsugi.syntax import format_kb
@@ -101,18 +101,9 @@ class LocalVerifier(Verifier):
         return measure(records, bank.name, self.health), len(records), False, records
 
     def verify(self, base: ir.KB, candidate: ir.KB) -> Verdict:
-        try:
-            check(candidate)
-        except KBError as e:
-            return Verdict(False, "apply_failed", e.render())
-        episodes = 0
-        try:
-            reason, msg = self._smoke(candidate)
-        except KintsugiError as e:
-            reason, msg = "execution_failed", str(e)
-        episodes += self.smoke
-        if msg:
-            return Verdict(False, reason, msg, eval_episodes=episodes)
+        rejected, episodes = self.precheck(candidate)
+        if rejected is not None:
+            return rejected
         fb, n1 = self._evaluate(base, self.focus)
         episodes += n1
         try:
