@@ -22,26 +22,19 @@ import argparse
 import time
 
 from kintsugi.engine import Engine
-from kintsugi.registry import get_domain
 from kintsugi.runner import run_episode
+
+from banks import add_bank_args, bank_specs  # noqa: E402  (this folder)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--domain", required=True)
-    ap.add_argument("--bank", required=True)
-    ap.add_argument("--split")
-    ap.add_argument("--episodes", type=int)
-    ap.add_argument("--limit", type=int)
+    add_bank_args(ap)
     ap.add_argument("--baseline", required=True)
     ap.add_argument("--no-fresh", action="store_true", help="skip the fresh-solve arm")
     ap.add_argument("--no-warm", action="store_true", help="do not make and reset each episode's environment before timing it")
     args = ap.parse_args()
-    domain = get_domain(args.domain)
-    kw = {k: v for k, v in (("split", args.split), ("episodes", args.episodes)) if v is not None}
-    specs = domain.episodes(args.bank, **kw)
-    if args.limit:
-        specs = specs[: args.limit]
+    domain, specs, kw = bank_specs(args)
     kb = domain.default_kb()
     arms = {"fast path": Engine.from_file(kb)}
     if not args.no_fresh:

@@ -20,24 +20,17 @@ import hashlib
 import time
 
 from kintsugi.engine import Engine
-from kintsugi.registry import get_domain
 from kintsugi.runner import run_episode
+
+from banks import add_bank_args, bank_specs  # noqa: E402  (this folder)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--domain", required=True)
-    ap.add_argument("--bank", required=True)
-    ap.add_argument("--split")
-    ap.add_argument("--episodes", type=int)
-    ap.add_argument("--limit", type=int)
+    add_bank_args(ap)
     ap.add_argument("--passes", type=int, default=4)
     args = ap.parse_args()
-    domain = get_domain(args.domain)
-    kw = {k: v for k, v in (("split", args.split), ("episodes", args.episodes)) if v is not None}
-    specs = domain.episodes(args.bank, **kw)
-    if args.limit:
-        specs = specs[: args.limit]
+    domain, specs, kw = bank_specs(args)
     kb = domain.default_kb()
     recorder = Engine.from_file(kb)
     states = []
