@@ -74,6 +74,17 @@ class _Writer:
         self.emit(f"{t} = {code}")
         return t
 
+    def values(self, parts: list[tuple[str, bool]]) -> str:
+        """A tuple of the expressions ``parts``; with arithmetic that may give None, a
+        temporary holding it and a ``continue`` when any part did."""
+        tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
+        if not any(p[1] for p in parts):
+            return tup
+        t = self.tmp()
+        self.emit(f"{t} = {tup}")
+        self.emit(f"if None in {t}: continue")
+        return t
+
     def const(self, v: Any) -> str:
         self.consts.append(v)
         return f"K[{len(self.consts) - 1}]"
@@ -169,13 +180,7 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
                         idx = w.rel_part(key, f"index({tuple(ground)!r})")
                         w.emit(f"if ({''.join(p[0] + ', ' for p in parts)}) in {idx}: continue")
                         continue
-                    parts = [w.expr(a, bound) for a in args]
-                    tup = "(" + "".join(p[0] + ", " for p in parts) + ")"
-                    if any(p[1] for p in parts):
-                        t = w.tmp()
-                        w.emit(f"{t} = {tup}")
-                        w.emit(f"if None in {t}: continue")
-                        tup = t
+                    tup = w.values([w.expr(a, bound) for a in args])
                     rows = w.rel_part(key, "tuples")
                     w.emit(f"if {tup} in {rows}: continue")
                     continue
@@ -188,13 +193,7 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
                     continue
                 ground = [i for i, a in enumerate(args) if not ir.has_anonymous(a) and {v.name for v in ir.term_vars(a)} <= bound]
                 if ground:
-                    parts = [w.expr(args[i], bound) for i in ground]
-                    vals = "(" + "".join(p[0] + ", " for p in parts) + ")"
-                    if any(p[1] for p in parts):
-                        t = w.tmp()
-                        w.emit(f"{t} = {vals}")
-                        w.emit(f"if None in {t}: continue")
-                        vals = t
+                    vals = w.values([w.expr(args[i], bound) for i in ground])
                     idx = w.rel_part(key, f"index({tuple(ground)!r})")
                     w.emit(f"for {row} in {idx}.get({vals}, ()):")
                 else:
