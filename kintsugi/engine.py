@@ -228,7 +228,8 @@ class Engine:
 
     def decide(self, state: State, *, why_not: bool = False, validate: bool = True, trace: bool = True) -> Decision:
         """Decide one state. ``trace=False`` skips the proof (the action, rule and skill call
-        are the same; effects then show unbound precondition variables); rollouts use it
+        are the same; effects then show unbound precondition variables) and, unless
+        ``why_not`` is set, the why-not of a state where no rule fires; rollouts use it
         and rebuild traces only for the episodes they report."""
         self.stats["decisions"] += 1
         key = (state.facts, state.prev, why_not, trace)
@@ -277,7 +278,9 @@ class Engine:
             tasks = {tuple(s.arguments) for s in model.lookup("k_task", 2)}
             tdone = {tuple(s.arguments) for s in model.lookup("k_tdone", 2)}
             status = "done" if tasks and tasks <= tdone else "none"
-            wn = self._why_not(model, None, prover)
+            # why no rule fired, unless neither an explanation nor a proof was asked for
+            # (a rollout or a screen only needs the outcome)
+            wn = self._why_not(model, None, prover) if why_not or trace else ()
             return Decision(status, why_not=wn, fired=fired_view, fields=tuple(sorted(fields, key=str)), failed_effects=failed_effects)
         # k_win holds the best-ranked candidate's instances, sorted in clingo's symbol order
         cand, action, skill_args = winners[0]
