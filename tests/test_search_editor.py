@@ -13,6 +13,7 @@ from kintsugi.verifier import Bank, Verifier
 from kintsugi.harness.loop import evolve
 from kintsugi.harness.search import SearchEditor
 from kintsugi.harness.search.candidates import Candidate, pattern_values
+from kintsugi.harness.search.quick import outcome
 from kintsugi.engine import Engine, State
 from kintsugi.checker import check
 from kintsugi import ir
@@ -148,7 +149,7 @@ def test_prescreen_skips_candidates_that_change_nothing(runs):
     assert len(points) == ed.stats[0]["points"]
     base = Engine(check(kb))
     states = [State.of(p.facts, p.prev) for p in points]
-    before = [(d.status, d.action) for d in (base.decide(s) for s in states)]
+    before = [outcome(base, s) for s in states]
     assert points and all(isinstance(p, FailurePoint) for p in points)
     # a priority move that keeps every rule's relative order changes no decision
     same = Candidate(1, "priority", {"op": "modify_priority", "layer": "L4", "key": "L4.rule.SearchUnvisited", "path": "priority", "payload": {"priority": 31}})
@@ -181,11 +182,42 @@ def test_editor_stops_without_failures(tmp_path):
     assert res.rounds == [] and ed.proposals == []
 
 
-def test_threshold_order_bisects_after_the_first_steps():
+def test_threshold_order_makes_large_moves_first():
     from kintsugi.harness.search.candidates import threshold_order
 
     t = ir.Threshold("near", value=150, lo=5, hi=200)
     vals = threshold_order(t)
-    assert vals[:4] == [151, 149, 152, 148]  # pattern search first
-    assert vals[4:8] == [77, 175, 5, 200]  # then the midpoints towards each bound, and the bounds
+    assert vals[:4] == [163, 175, 113, 77]  # a quarter and half of the way to each bound, upwards first
+    assert vals[4:10] == [151, 149, 152, 148, 200, 5]  # then the pattern's first steps and the bounds
     assert len(vals) == len(set(vals)) and all(5 <= v <= 200 and v != 150 for v in vals)
+    # after an accepted move down, the moves down come first
+    assert threshold_order(t, -1)[:6] == [113, 77, 163, 175, 149, 148]
+    p = ir.Threshold("patience", value=6, lo=2, hi=20)
+    assert threshold_order(p)[:2] == [10, 13]
+
+
+def test_thresholds_reached_through_the_dependency_graph():
+    """MetaWorld's default_gain is read only by the gain_of predicate of the operators'
+    preconditions: it is reached from the decision at a site (the schema step and the operator
+    of its action), and moving it is a changed decision for the screen (the same action, other
+    arguments of the primitive call)."""
+    np = pytest.importorskip("numpy")
+    from kintsugi.domains.metaworld import observation as O
+    from kintsugi.harness.search.candidates import Site, generate, reachable_thresholds
+
+    kb = load_kb(ROOT / "kb" / "metaworld" / "metaworld.kb")
+    first = [0.0, 0.6, 0.2, 1.0, -0.012, 0.689, 0.02, 1.0, 0.0, 0.0, 0.0] + [0.0] * 7
+    facts = O.raw_facts(np.array(first + first + [-0.023, 0.879, 0.182], dtype=float), "pick_place_v3")
+    st = State.of(facts, ())
+    base = Engine(check(kb))
+    d = base.decide(st, why_not=True)
+    assert d.action == "open_reach(hover)"
+    assert "default_gain" in reachable_thresholds(kb, ["L3.operator.open_reach"])
+    point = FailurePoint("e", "pick", 0, "last", "action", d.rule_key, d.action, tuple(facts), ())
+    moves = [c for c in generate(kb, [Site(point, d)]) if c.kind == "threshold" and c.diff["key"] == "L1.threshold.default_gain"]
+    assert moves and moves[0].rank == 1 and moves[0].diff["payload"]["value"] == 33
+    ed = small_editor()
+    before = [outcome(base, st)]
+    assert ed.prescreen(kb, moves[0], [st], before) == [0]
+    moved = Engine(check(kb.replace_entries(tuple(ir.Threshold("default_gain", value=33, lo=1, hi=100) if e.key == "L1.threshold.default_gain" else e for e in kb.entries))))
+    assert outcome(moved, st)[:2] == before[0][:2]  # the action alone did not change

@@ -6,11 +6,13 @@ did not fire with the literal that blocked each (``Decision.why_not``). Candidat
 ranks (lower first); within a rank, in the order the evidence names them:
 
 0. the literal that blocked a higher rule dropped; a comparison of the rules/predicates at
-   the site inverted;
+   the site inverted; a threshold whose last accepted move went one way, moved further that way;
 1. priority changes between the rule that fired and the rules that also held; guard literals
    added to the rule that fired (predicates of the KB whose argument types unify with the
-   rule's variables); thresholds the entries at the site use moved (pattern search: steps
-   1, 2, 4, ... each way, then the bounds);
+   rule's variables); thresholds the failing decisions read, directly (the entries at the
+   site) or through the dependency graph (predicates, targets, fields, the operator taken and
+   its skill; :func:`reachable_thresholds`), moved: a quarter and half of the way to each
+   bound, +-1, +-2, the bounds, then the rest of the pattern (thresholds round-robin);
 2. the other guard literals of blocked rules dropped; every other threshold moved;
 3. a monitor added: an integer field or predicate against a threshold (unused thresholds
    first), recovering through an existing rule; a monitor whose trigger holds at an
@@ -23,6 +25,7 @@ ranks (lower first); within a rank, in the order the evidence names them:
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass, field, replace
 from itertools import product
 
@@ -147,7 +150,9 @@ def _camel(name: str) -> str:
 # ------------------------------------------------------------------ generators
 
 
-def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
+def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = None) -> list[Candidate]:
+    """Candidates in rank order. ``directions``: threshold key -> +1/-1, the way the editor's last
+    accepted move of that threshold went (its moves that way come first)."""
     sig = signatures(kb)
     thresholds = {e.name: e for e in kb.by_kind("threshold")}
     out: list[Candidate] = []
@@ -175,6 +180,13 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
         for n in sorted(_thresholds_in(e, set(thresholds))):
             if n not in hot_thresholds:
                 hot_thresholds.append(n)
+    # thresholds the failing decisions read indirectly: through the predicates, targets and
+    # fields their rules use, the operator of the action taken and its skill (nearest first)
+    ops = [f"L3.operator.{s.decision.action.split('(')[0]}" for s in sites if s.decision.action]
+    reached = [n for n in reachable_thresholds(kb, [e.key for e in mentioned] + ops) if n not in hot_thresholds]
+    directions = directions or {}
+    # a threshold whose last accepted move went one way continues that way first (pattern search)
+    going = [n for n in thresholds if thresholds[n].key in directions]
 
     # rank 0: the blocking literal dropped, comparisons inverted, thresholds of the site moved
     for r, text in blocked:
@@ -190,8 +202,8 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
     for e in mentioned:
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field"):
             out += _pred_cmp_inversions(e)
-    for n in hot_thresholds:
-        out += _threshold_moves(thresholds[n], 1)
+    out += _interleaved_moves([thresholds[n] for n in going], 0, directions)
+    out += _interleaved_moves([thresholds[n] for n in hot_thresholds + reached if n not in going], 1, directions)
 
     # rank 1: priorities between the winner and the rules that also held
     for s in sites:
@@ -203,9 +215,7 @@ def generate(kb: ir.KB, sites: list[Site]) -> list[Candidate]:
     for r, _text in blocked:
         for i, l in enumerate(r.guard):
             out.append(Candidate(2, "guard_drop", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + r.guard[i + 1 :]), f"drop {l.dsl()} from {r.name}")))
-    for n, t in thresholds.items():
-        if n not in hot_thresholds:
-            out += _threshold_moves(t, 2)
+    out += _interleaved_moves([t for n, t in thresholds.items() if n not in hot_thresholds and n not in reached and n not in going], 2, directions)
     for e in kb.entries:  # comparisons of the other derived predicates
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field") and e.key not in mentioned_keys:
             out += _pred_cmp_inversions(e, 2)
@@ -255,23 +265,75 @@ def _var_counts(lits, head=None) -> dict[str, int]:
     return counts
 
 
-def threshold_order(t: ir.Threshold) -> list[int]:
-    """Values to try for a threshold: the pattern search's first steps (+-1, +-2), then
-    bisection towards each bound (the midpoints, the bounds), then the rest of the pattern."""
+def threshold_order(t: ir.Threshold, direction: int = 0) -> list[int]:
+    """Values to try for a threshold, large moves first: a quarter and a half of the way to
+    each bound (upwards first, or in ``direction`` first), then the pattern search's first
+    steps (+-1, +-2), the bounds, then the rest of the pattern. A threshold's effect is often
+    a plateau (a monitor's patience, a controller's gain), which +-1 steps do not leave
+    within a round budget."""
+    up = [t.value + -(-(t.hi - t.value) // 4), t.value + -(-(t.hi - t.value) // 2)]
+    down = [t.value - -(-(t.value - t.lo) // 4), t.value - -(-(t.value - t.lo) // 2)]
     pat = pattern_values(t)
-    coarse = [(t.value + t.lo) // 2, (t.value + t.hi + 1) // 2, t.lo, t.hi]
+    if direction < 0:
+        first = down + up
+        pat = sorted(pat[:4], key=lambda v: v > t.value) + pat[4:]
+    else:
+        first = up + down
+        if direction > 0:
+            pat = sorted(pat[:4], key=lambda v: v < t.value) + pat[4:]
     out: list[int] = []
-    for v in pat[:4] + coarse + pat[4:]:
+    for v in first + pat[:4] + [t.hi, t.lo] + pat[4:]:
         if t.lo <= v <= t.hi and v != t.value and v not in out:
             out.append(v)
     return out
 
 
-def _threshold_moves(t: ir.Threshold, rank: int) -> list[Candidate]:
+def _threshold_moves(t: ir.Threshold, rank: int, direction: int = 0) -> list[Candidate]:
     return [
         Candidate(rank, "threshold", _diff("modify_threshold", t.key, "value", {"value": v}, f"pattern search on {t.name}: {t.value} -> {v}"))
-        for v in threshold_order(t)
+        for v in threshold_order(t, direction)
     ]
+
+
+def _interleaved_moves(ts: list[ir.Threshold], rank: int, directions: dict[str, int]) -> list[Candidate]:
+    """Moves of several thresholds, round-robin: each one's first value before any one's second
+    (the per-kind screening limit then reaches every threshold, not only the first two)."""
+    lists = [_threshold_moves(t, rank, directions.get(t.key, 0)) for t in ts]
+    out: list[Candidate] = []
+    for i in range(max((len(l) for l in lists), default=0)):
+        out += [l[i] for l in lists if i < len(l)]
+    return out
+
+
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_USERS = (ir.Rule, ir.Monitor, ir.Recovery, ir.Task, ir.Threshold)
+
+
+def reachable_thresholds(kb: ir.KB, keys: list[str]) -> list[str]:
+    """Thresholds read by the entries ``keys`` or, transitively, by the predicates, targets,
+    fields, operators and skills they name; breadth first (nearest first), then KB order."""
+    thresholds = [e.name for e in kb.by_kind("threshold")]
+    defs: dict[str, list] = {}
+    for e in kb.entries:
+        if not isinstance(e, _USERS):
+            defs.setdefault(e.name, []).append(e)
+    seen_keys: set[str] = set()
+    frontier = [kb.get(k) for k in keys if kb.get(k) is not None]
+    found: list[str] = []
+    while frontier:
+        nxt = []
+        level: set[str] = set()
+        for e in frontier:
+            if e.key in seen_keys:
+                continue
+            seen_keys.add(e.key)
+            tokens = set(_IDENT.findall(e.dsl()))
+            level |= tokens
+            for tok in sorted(tokens):
+                nxt += [d for d in defs.get(tok, ()) if d.key not in seen_keys]
+        found += [n for n in thresholds if n in level and n not in found]
+        frontier = nxt
+    return found
 
 
 def _priority_moves(kb: ir.KB, s: Site) -> list[Candidate]:

@@ -60,10 +60,14 @@ class SearchEditor(Editor):
         self.quota = quota
         self.kind_screen = kind_screen
         self._tried: set[tuple[str, str]] = set()
-        self._screen_cache: dict[tuple[str, str], list[int] | None] = {}
+        self._screen_cache: dict[tuple[str, str], tuple] = {}
         #: kinds of edit the gate rejected since the last acceptance (each rejection demotes the kind one rank)
         self._penalty: dict[str, int] = {}
         self._last_kind: str | None = None
+        #: the threshold move last proposed (key, +1/-1) and, for each threshold whose last accepted
+        #: move is known, its direction (the editor's own proposals only)
+        self._last_move: tuple[str, int] | None = None
+        self._directions: dict[str, int] = {}
         #: (KB sha, evidence digest) -> sites, their states and decisions, candidates (last round's only)
         self._generated: dict = {}
 
@@ -100,16 +104,21 @@ class SearchEditor(Editor):
         if self._last_kind is not None:
             if rnd.feedback.startswith("accepted"):
                 self._penalty = {k: v // 2 for k, v in self._penalty.items() if v // 2}
+                if self._last_move is not None:
+                    self._directions[self._last_move[0]] = self._last_move[1]
             else:
                 self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + PENALTY
+                if self._last_move is not None and self._directions.get(self._last_move[0]) == self._last_move[1]:
+                    del self._directions[self._last_move[0]]  # that way no longer gains: back to both ways
             self._last_kind = None
+            self._last_move = None
         row = {"round": rnd.number, "points": len(points), "generated": 0, "screened": 0, "no_change": 0, "apply_failed": 0, "already_tried": 0}
         self.stats.append(row)
         if not points:
             row["wall_s"] = round(time.perf_counter() - t0, 3)
             return None
         sha = kb_sha(kb)
-        gkey = (sha, hash(tuple(json.dumps(p.to_json(), sort_keys=True) for p in points)))
+        gkey = (sha, hash(tuple(json.dumps(p.to_json(), sort_keys=True) for p in points)), tuple(sorted(self._directions.items())))
         if gkey not in self._generated:  # the same KB and evidence as last round (a rejection): reuse
             self._generated = {gkey: self._sites_and_candidates(kb, points)}
         sites, states, before, n_fail, cands = self._generated[gkey]
@@ -131,12 +140,12 @@ class SearchEditor(Editor):
                 if passed.get(c.kind, 0) >= self.quota or screened.get(c.kind, 0) >= limit:
                     continue
                 if key in self._screen_cache:
-                    changed = self._screen_cache[key]
+                    changed, acted = self._screen_cache[key]
                 else:
                     row["screened"] += 1
                     screened[c.kind] = screened.get(c.kind, 0) + 1
-                    changed = self.prescreen(kb, c, states, before, n_fail)
-                    self._screen_cache[key] = changed
+                    changed, acted = self._screen(kb, c, states, before, n_fail)
+                    self._screen_cache[key] = (changed, acted)
                 if changed is None:
                     row["apply_failed"] += 1
                     self._tried.add(key)
@@ -146,7 +155,8 @@ class SearchEditor(Editor):
                 else:
                     passed[c.kind] = passed.get(c.kind, 0) + 1
                     episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
-                    harmed = sum(1 for i in changed if sites[i].point.reason == "progress")
+                    # a decision that made progress is harmed when its action changes (not only its arguments)
+                    harmed = sum(1 for i in acted if sites[i].point.reason == "progress")
                     passing.append((c.rank + self._penalty.get(c.kind, 0), harmed - episodes, idx, c, changed))
             if passing:
                 break
@@ -156,6 +166,9 @@ class SearchEditor(Editor):
         _rank, _score, _idx, c, changed = min(passing, key=lambda t: t[:3])
         _neg = -len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
         self._last_kind = c.kind
+        if c.kind == "threshold":
+            t = kb.get(c.diff["key"])
+            self._last_move = (t.key, 1 if c.diff["payload"]["value"] > t.value else -1)
         self._tried.add((sha, c.digest()))
         diff = dict(c.diff)
         diff["evidence"] = sorted({sites[i].point.episode_id for i in changed})[:8]
@@ -177,28 +190,35 @@ class SearchEditor(Editor):
                 continue
             sites.append(Site(p, d))
             states.append(st)
-        before = [(s.decision.status, s.decision.action) for s in sites]
+        before = [outcome(base, st) for st in states]
         n_fail = sum(1 for s in sites if s.point.reason != "progress")  # _spread's points come first
-        return sites, states, before, n_fail, self._order(generate(kb, sites))
+        return sites, states, before, n_fail, self._order(generate(kb, sites, self._directions))
 
     def prescreen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None) -> list[int] | None:
-        """Indices of the failure states where the candidate decides differently; None if it does not apply.
-        With ``n_fail`` (the first n_fail states are failure points, the rest progress points),
+        """Indices of the failure states where the candidate decides differently (status, action,
+        the primitive calls with their arguments, the fields carried over: a move of a gain
+        changes the calls of the same action); None if it does not apply. ``before`` holds the
+        incumbent's :func:`.quick.outcome` on each state. With ``n_fail`` (the first n_fail states are failure points, the rest progress points),
         the progress points are decided only when some failure point changed."""
+        return self._screen(kb, cand, states, before, n_fail)[0]
+
+    def _screen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None) -> tuple:
+        """(states decided differently, those where the status or action changed); (None, None)."""
         try:
             new, _audit = apply(kb, parse_diff(cand.diff))
             engine = Engine(check(new))
         except KintsugiError:
-            return None
-        changed = []
+            return None, None
+        changed, acted = [], []
         for i, st in enumerate(states):
             o = outcome(engine, st)
-            now = (o[0], o[1]) if o[0] != "error" else ("error", None)
-            if now != before[i]:
+            if o != before[i]:
                 changed.append(i)
+                if o[:2] != before[i][:2]:
+                    acted.append(i)
             if n_fail is not None and i + 1 == n_fail and not changed:
                 break
-        return changed
+        return changed, acted
 
     def _order(self, cands: list[Candidate]) -> list[Candidate]:
         rng = random.Random(self.seed)
@@ -224,14 +244,23 @@ class SearchEditor(Editor):
 
 
 def _spread(points: list[FailurePoint], n: int) -> list[FailurePoint]:
-    """At most n points, diverse: grouped by (reason, rule that fired there), groups in reason
-    order (last progress, last step, invalid, effect, monitor) then evidence order, taken
-    round-robin (episodes that fail the same way give one site each before any gives two)."""
+    """At most n points, diverse: grouped by reason (last progress, last step, invalid, effect,
+    monitor) and, within a reason, by the rule and action there; taken round-robin over the
+    reasons and, within a reason, over its groups in evidence order (every reason gets a site
+    before any gets two, and episodes that fail the same way give one site each first)."""
     order = {"last_progress": 0, "last": 1, "invalid": 2, "effect": 2, "monitor": 3}
-    groups: dict[tuple, list[FailurePoint]] = {}
+    by_reason: dict[tuple, dict[tuple, list[FailurePoint]]] = {}
     for p in points:
-        groups.setdefault((order[p.reason], p.reason, p.rule or "", p.action or ""), []).append(p)
-    queues = [groups[k] for k in sorted(groups, key=lambda k: (k[0], list(groups).index(k)))]
+        by_reason.setdefault((order[p.reason], p.reason), {}).setdefault((p.rule or "", p.action or ""), []).append(p)
+    queues = []
+    for r in sorted(by_reason):
+        groups = [list(g) for g in by_reason[r].values()]
+        q: list[FailurePoint] = []
+        while any(groups):
+            for g in groups:
+                if g:
+                    q.append(g.pop(0))
+        queues.append(q)
     out: list[FailurePoint] = []
     while len(out) < n and any(queues):
         for q in queues:
