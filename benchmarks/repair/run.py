@@ -140,6 +140,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-injected", type=int, default=400, help="stop drawing faults after this many (default 400)")
     ap.add_argument("--no-early-stop", action="store_true", help="measure every candidate completely (the gate's decisions are the same)")
     ap.add_argument("--tasks", type=int, help="metaworld: only the first N MT10 tasks per bank")
+    ap.add_argument("--only", help="comma-separated fault ids (e.g. drop_literal-021,drift-005): run only these (the others are drawn but skipped, not counted)")
     ap.add_argument("--json", help="write the result JSON here (- for stdout)")
     ap.add_argument("--keep", help="keep run directories under this folder")
     args = ap.parse_args(argv)
@@ -164,7 +165,10 @@ def main(argv=None) -> int:
     work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="repair-"))
     work.mkdir(parents=True, exist_ok=True)
     want_mut = any(c in MUTATIONS for c in classes)
+    only = set(filter(None, (args.only or "").split(",")))
     for fault in stream:
+        if only and fault.fault_id not in only:
+            continue
         effective = sum(1 for r in rows if (r["class"] in MUTATIONS) == want_mut)
         if effective >= args.faults or sum(c["injected"] for c in counts.values()) >= args.max_injected:
             break
@@ -183,6 +187,10 @@ def main(argv=None) -> int:
                 cnt["excluded_same_decisions"] += 1
                 log(f"{fault.fault_id} {fault.description}: the same decision on all {screen.n_states} recorded focus states, excluded without a rollout")
                 continue
+        if fault.drift and drift_mod.untouched(args.domain, fault.drift, [st for _i, st in screen.states], [b[1] for b in screen.base]):
+            cnt["excluded_same_decisions"] += 1
+            log(f"{fault.fault_id} {fault.description}: touches none of the {screen.n_states} recorded focus states and decisions, excluded without a rollout")
+            continue
         v = LocalVerifier(dom, fb, rebank(protect, dom), smoke=0, early_stop=not args.no_early_stop)  # the gate of this fault's repair
         fm = v._evaluate(kb, fb)[0]
         if fm.solved == f0.solved:
@@ -316,17 +324,21 @@ def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, wo
         "screened": sum(r["screened"] for r in editor.stats), "skipped_no_change": sum(r["no_change"] for r in editor.stats),
         "episodes": b["eval_episodes"], "wall_s": round(time.perf_counter() - t0, 1),
         "accepted_edits": _accepted(fdir / "run"),
+        "accepted_payloads": _accepted(fdir / "run", payloads=True),
     }
     log(f"{fault.fault_id} {fault.description}: focus {fm.solved}->{ff.solved}/{ff.total} (unmutated {f0.solved}), held-out {hf.solved}/{hf.total} (unmutated {h0.solved}); "
         f"{'REPAIRED' if repaired else 'not repaired'}; {b['accepted']} accepted / {b['attempted']} tried ({len(gatev.stopped_early)} stopped early), {b['eval_episodes']} episodes, {row['wall_s']} s")
     return row
 
 
-def _accepted(run_dir: Path) -> list[str]:
+def _accepted(run_dir: Path, payloads: bool = False) -> list[str]:
     from kintsugi.ledger import Ledger
 
     led = Ledger(run_dir / "ledger.sqlite")
-    return [f"{p['diff'].get('op')} {p['diff'].get('key')}" for p in led.proposals() if p["decision"] == "kept"]
+    kept = [p["diff"] for p in led.proposals() if p["decision"] == "kept"]
+    if payloads:
+        return [f"{d.get('key')}: {json.dumps(d.get('payload'), sort_keys=True) if isinstance(d.get('payload'), dict) else d.get('payload')}" for d in kept]
+    return [f"{d.get('op')} {d.get('key')}" for d in kept]
 
 
 def aggregate(rows, counts, classes) -> list[dict]:
