@@ -5,11 +5,15 @@ from __future__ import annotations
 
 import sys
 
+from pathlib import Path
+
 import bench_modules
 import pytest
 
 from kintsugi.domain import PrimitiveCall
 from kintsugi.registry import get_domain
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(autouse=True)
@@ -34,6 +38,7 @@ def test_instances_are_seeded_unique_and_plenty():
     assert d._kitchen_drifts() == d.DRIFTS["kitchen"]
     assert d._metaworld_drifts() == d.DRIFTS["metaworld"]
     assert d._textcraft_drifts() == d.DRIFTS["textcraft"]
+    assert d._alfworld_drifts() == d.DRIFTS["alfworld"]
     for dom, names in d.DRIFTS.items():
         assert len(names) == len(set(names)), dom
         assert len(names) >= 30, dom
@@ -55,6 +60,8 @@ def test_bad_drift_name_is_a_clear_error():
         d.register("kitchen", "slowheat99")
     with pytest.raises(ValueError, match="no drift 'scale1.0' for alfworld"):
         d.register("alfworld", "scale1.0")
+    with pytest.raises(ValueError, match="no drift 'scale1.0' for robosuite"):
+        d.register("robosuite", "scale1.0")
 
 
 def _heat_episode(domain_name: str):
@@ -187,3 +194,151 @@ def test_command_line_runs_a_drifted_world_with_a_threshold_set(capsys):
     assert d.main(["--domain", "kitchen", "--drift", "none", "--threshold", "patience=99"]) == 2
     assert "outside [2, 20]" in capsys.readouterr().err
     assert d.main(["--domain", "kitchen", "--drift", "none", "--bank", "heldout"]) == 2
+
+
+class _FakeGame:
+    """The gym env of one ALFWorld game, as the adapter calls it: reset() -> (obs, infos),
+    step(cmd) -> (obs, score, done, infos). A fridge that opens, a microwave that heats."""
+
+    def __init__(self):
+        self.sent: list[str] = []
+
+    def reset(self):
+        self.open, self.hot = False, False
+        return ("You are in the middle of a room. Looking quickly around you, you see a fridge 1, a microwave 1.\n\n"
+                "Your task is to: put a cool apple in fridge.", self._infos())
+
+    def _infos(self):
+        cmds = ["go to fridge 1", "go to microwave 1", "take apple 1 from fridge 1", "move apple 1 to fridge 1", "heat apple 1 with microwave 1"]
+        return {"won": False, "admissible_commands": cmds + ([] if self.open else ["open fridge 1"]), "extras": {}}
+
+    def step(self, cmd):
+        self.sent.append(cmd)
+        if cmd == "open fridge 1" and not self.open:
+            self.open = True
+            return "You open the fridge 1. The fridge 1 is open. In it, you see a apple 1.", 0, False, self._infos()
+        if cmd == "heat apple 1 with microwave 1":
+            self.hot = True
+            return "You heat the apple 1 using the microwave 1.", 0, False, self._infos()
+        if cmd in self._infos()["admissible_commands"]:
+            return "OK.", 0, False, self._infos()
+        return "Nothing happens.", 0, False, self._infos()
+
+    def close(self):
+        pass
+
+
+def test_alfworld_rename_changes_every_text_both_ways():
+    d = _drift()
+    g = d.AlfworldDriftGame(_FakeGame(), "renamefridge")
+    obs, infos = g.reset()
+    assert "icebox 1" in obs and "fridge" not in obs and "put a cool apple in icebox." in obs
+    assert "open icebox 1" in infos["admissible_commands"] and not any("fridge" in c for c in infos["admissible_commands"])
+    obs, _s, _d, infos = g.step("open icebox 1")
+    assert g.inner.sent == ["open fridge 1"] and obs.startswith("You open the icebox 1.")
+    assert g.step("open fridge 1")[0] == "Nothing happens."  # the old name means nothing now
+    assert g.inner.sent[-1] == "open fridge 1" and not any("fridge" in c for c in g.infos["admissible_commands"])
+
+
+def test_alfworld_stuck_receptacle_opens_at_the_kth_try():
+    d = _drift()
+    g = d.AlfworldDriftGame(_FakeGame(), "stuckfridge3")
+    g.reset()
+    for _ in range(2):
+        obs, score, done, infos = g.step("open fridge 1")
+        assert obs == "Nothing happens." and not done and "open fridge 1" in infos["admissible_commands"]
+    assert g.inner.sent == []  # the game never saw the refused tries
+    assert g.step("open fridge 1")[0].startswith("You open the fridge 1.")
+    g.reset()  # a new episode starts over
+    assert g.step("open fridge 1")[0] == "Nothing happens."
+
+
+def test_alfworld_slow_appliance_needs_k_uses_in_a_row():
+    d = _drift()
+    g = d.AlfworldDriftGame(_FakeGame(), "slowheat3")
+    g.reset()
+    assert [g.step("heat apple 1 with microwave 1")[0] for _ in range(2)] == ["The microwave 1 is warming up."] * 2
+    assert not g.inner.hot
+    assert g.step("heat apple 1 with microwave 1")[0] == "You heat the apple 1 using the microwave 1."
+    g.reset()
+    g.step("heat apple 1 with microwave 1")
+    g.step("go to fridge 1")  # any other command starts over
+    g.step("heat apple 1 with microwave 1")
+    assert not g.inner.hot and g.step("heat apple 1 with microwave 1")[0].startswith("The microwave 1")
+
+
+def test_alfworld_phrasing_drift_refuses_the_old_phrasing():
+    d = _drift()
+    g = d.AlfworldDriftGame(_FakeGame(), "phrasetake")
+    _obs, infos = g.reset()
+    assert "pick up apple 1 from fridge 1" in infos["admissible_commands"]
+    assert not any(c.startswith("take ") for c in infos["admissible_commands"])
+    assert g.step("take apple 1 from fridge 1")[0] == "Nothing happens." and g.inner.sent == []
+    g.step("pick up apple 1 from fridge 1")
+    assert g.inner.sent == ["take apple 1 from fridge 1"]
+    g = d.AlfworldDriftGame(_FakeGame(), "phraseput")
+    assert "place apple 1 in fridge 1" in g.reset()[1]["admissible_commands"]
+    assert g.step("move apple 1 to fridge 1")[0] == "Nothing happens."
+    g.step("place apple 1 in fridge 1")
+    assert g.inner.sent == ["move apple 1 to fridge 1"]
+
+
+def test_alfworld_drift_names_parse_and_new_words_are_new():
+    d = _drift()
+    for n in d.DRIFTS["alfworld"]:
+        d._alfworld_kind(n)
+    with pytest.raises(ValueError):
+        d._alfworld_kind("stucksofa2")
+    onto = (ROOT / "kb/alfworld/ontology.kb").read_text()
+    import re
+
+    for old, new in d.ALFWORLD_RENAMES.items():
+        assert re.search(rf"\b{old}\b", onto), old  # a type the KB knows
+        assert not re.search(rf"\b{new}\b", onto), new  # a word it does not
+
+
+def test_untouched_only_when_the_recorded_rollouts_cannot_change():
+    from kintsugi.facts import State
+
+    d = _drift()
+    states = [State.of([("task_text", "put a cool apple in fridge."), ("obj_type", "fridge_1", "fridge"), ("adm_open", "fridge_1")])]
+    calls = [("command('open fridge_1')",)]
+    assert not d.untouched("alfworld", "renamefridge", states, calls)
+    assert not d.untouched("alfworld", "renameapple", states, calls)  # named in the task line
+    assert d.untouched("alfworld", "renamedesk", states, calls)
+    assert not d.untouched("alfworld", "stuckfridge2", states, calls)
+    assert d.untouched("alfworld", "stuckdrawer2", states, calls)
+    assert d.untouched("alfworld", "slowheat3", states, calls)
+    assert not d.untouched("alfworld", "slowheat3", states, [("command('heat apple_1 with microwave_1')",)])
+    assert not d.untouched("alfworld", "phrasetake", states, calls)
+    assert not d.untouched("kitchen", "slowheat9", states, calls)
+
+
+def test_alfworld_drift_on_a_real_game():
+    """A renamed receptacle type through the adapter: the drifted text names the new word, the
+    KB's command with the new name reaches the game (the game's own answer comes back)."""
+    pytest.importorskip("textworld")
+    import re
+    from dataclasses import replace
+
+    from kintsugi.domains.alfworld.errors import DomainError
+
+    d = _drift()
+    bench = bench_modules.load("repair_bench_run", "benchmarks/repair/run.py")
+    try:
+        spec = bench.banks_for("alfworld", None)[0].specs()[0]
+        base = get_domain("alfworld").make_env(replace(spec, domain="alfworld"))
+        text = base.reset().text
+    except DomainError as e:
+        pytest.skip(f"no ALFWorld game data: {e}")
+    base.close()
+    old = next(t for t in d.ALFWORLD_RENAMES if re.search(rf"\b{t} \d", text))
+    new = d.ALFWORLD_RENAMES[old]
+    name = d.register("alfworld", f"rename{old}")
+    env = get_domain(name).make_env(replace(spec, domain=name))
+    obs = env.reset()
+    assert obs.text == re.sub(rf"\b{old}\b", new, text)
+    assert any(f[0] == "obj_type" and f[2] == new for f in obs.facts)
+    r = env.execute(_cmd(f"go to {new}_1"))
+    assert not r.invalid and f"{new} 1" in r.feedback and old not in r.feedback
+    env.close()

@@ -29,7 +29,20 @@ Drift kinds (the instances of each domain are drawn from seeded ranges, :func:`d
   The recipes are changed in the game itself, so the observation lists the changed
   recipes exactly as the game prints them (the KB reads what it is shown).
 
-ALFWorld drift is not implemented (see benchmarks/RESULTS.md).
+* alfworld (a wrapper around the TextWorld game the adapter talks to: the observation
+  text and admissible commands on the way out, the command text on the way in; the game
+  files, the adapter and its tokenizer are unchanged, and nothing reads the game's facts)
+  - ``rename<type>``: a receptacle or object type has another name in every text the
+    agent sees (``fridge 1`` is ``icebox 1``, in the task line too); the KB's ontology
+    (tools, openable types, location priors) does not know the new word;
+  - ``stuck<type><k>``: every receptacle of a type opens only at the ``k``-th ``open``;
+    the earlier ones are refused with the game's own "Nothing happens." (the KB takes a
+    refused command as failed for the rest of the episode);
+  - ``slow<heat|cool|clean><k>``: an appliance does its work only at the ``k``-th use in a
+    row; earlier uses answer "The microwave 1 is warming up." (no change; any other command
+    starts over), so the no-progress count and ``patience`` decide;
+  - ``phrase<take|put>``: the game's command phrasing changed ("pick up X from Y", "place
+    X in Y"); the old phrasing is refused ("Nothing happens.").
 
 Run a KB in drifted worlds (train/dev banks only), optionally with thresholds set::
 
@@ -89,10 +102,33 @@ def _textcraft_drifts() -> tuple[str, ...]:
     return tuple(names)
 
 
+#: ALFWorld type renames (old word -> new word; no new word is an ALFWorld type or a word of
+#: the KB's ontology)
+ALFWORLD_RENAMES = {
+    "countertop": "worktop", "cabinet": "locker", "drawer": "till", "fridge": "icebox", "microwave": "oven",
+    "sinkbasin": "washbowl", "diningtable": "tabletop", "shelf": "ledge", "sidetable": "endtable",
+    "garbagecan": "bin", "desk": "console", "dresser": "chest", "stoveburner": "hob", "coffeemachine": "brewer",
+    "desklamp": "lamp", "apple": "pomme", "mug": "beaker", "keychain": "keyring",
+}
+#: the openable receptacle types a ``stuck`` drift can change
+ALFWORLD_STUCK = ("cabinet", "drawer", "fridge", "microwave", "safe")
+
+
+def _alfworld_drifts() -> tuple[str, ...]:
+    rng = random.Random(f"{DRIFT_SEED}-alfworld")
+    names = [f"rename{t}" for t in ALFWORLD_RENAMES]
+    names += [f"stuck{t}{k}" for t in ALFWORLD_STUCK for k in (2, 3)]
+    names += [f"slow{v}{k}" for v in ("heat", "cool", "clean") for k in (3, 6, 10)]
+    names += ["phrasetake", "phraseput"]
+    rng.shuffle(names)
+    return tuple(names)
+
+
 DRIFTS: dict[str, tuple[str, ...]] = {
     "kitchen": _kitchen_drifts(),
     "metaworld": _metaworld_drifts(),
     "textcraft": _textcraft_drifts(),
+    "alfworld": _alfworld_drifts(),
 }
 
 
@@ -333,9 +369,183 @@ def _textcraft_domain(base_name: str, drift: str):
     return DriftDomain
 
 
+# ----------------------------------------------------------------------------- alfworld
+
+
+def _alfworld_kind(drift: str) -> tuple[str, str, int]:
+    """(kind, type or verb, k) of an ALFWorld drift name."""
+    import re
+
+    m = re.fullmatch(r"rename([a-z]+)", drift)
+    if m and m.group(1) in ALFWORLD_RENAMES:
+        return "rename", m.group(1), 0
+    m = re.fullmatch(r"stuck([a-z]+?)(\d+)", drift)
+    if m and m.group(1) in ALFWORLD_STUCK:
+        return "stuck", m.group(1), int(m.group(2))
+    m = re.fullmatch(r"slow(heat|cool|clean)(\d+)", drift)
+    if m:
+        return "slow", m.group(1), int(m.group(2))
+    m = re.fullmatch(r"phrase(take|put)", drift)
+    if m:
+        return "phrase", m.group(1), 0
+    raise ValueError(f"bad alfworld drift {drift!r}")
+
+
+_SLOW_TEXT = {"heat": "The {r} is warming up.", "cool": "The {r} is cooling down.", "clean": "The {r} is filling with water."}
+_NOTHING = "Nothing happens."
+
+
+class AlfworldDriftGame:
+    """The TextWorld game of one episode as an ALFWorld drift shows it: ``reset`` and
+    ``step`` like the gym env it wraps, texts changed on the way out (observation,
+    admissible commands) and in (the command)."""
+
+    def __init__(self, inner, drift: str):
+        import re
+
+        self.inner = inner
+        self.kind, self.what, self.k = _alfworld_kind(drift)
+        if self.kind == "rename":
+            new = ALFWORLD_RENAMES[self.what]
+            self._out = (re.compile(rf"\b{self.what}\b"), new)
+            self._in = (re.compile(rf"\b{new}\b"), self.what)
+        self._reset_state()
+
+    def _reset_state(self):
+        self.infos: dict = {}
+        self.score = 0.0
+        self.opens: dict[str, int] = {}
+        self.last_use: str | None = None
+        self.uses = 0
+
+    # -- texts
+    def show(self, text: str) -> str:
+        """A game text (observation or admissible command) as the drifted world shows it."""
+        import re
+
+        if self.kind == "rename":
+            return self._out[0].sub(self._out[1], text)
+        if self.kind == "phrase" and self.what == "take":
+            return re.sub(r"^take (.+) from (.+)$", r"pick up \1 from \2", text)
+        if self.kind == "phrase" and self.what == "put":
+            return re.sub(r"^move (.+) to (.+)$", r"place \1 in \2", text)
+        return text
+
+    def command(self, text: str) -> str | None:
+        """The game's command for a drifted-world command; None = refused."""
+        import re
+
+        text = " ".join(text.split())
+        if self.kind == "rename":
+            return self._in[0].sub(self._in[1], text)
+        if self.kind == "phrase" and self.what == "take":
+            if re.match(r"^take ", text):
+                return None
+            return re.sub(r"^pick up (.+) from (.+)$", r"take \1 from \2", text)
+        if self.kind == "phrase" and self.what == "put":
+            if re.match(r"^(move|put) ", text):
+                return None
+            return re.sub(r"^place (.+) in (.+)$", r"move \1 to \2", text)
+        return text
+
+    def _shown(self, obs: str, infos: dict) -> tuple[str, dict]:
+        infos = dict(infos)
+        if infos.get("admissible_commands") is not None:
+            infos["admissible_commands"] = [self.show(c) for c in infos["admissible_commands"]]
+        self.infos = infos
+        return self.show(obs), infos
+
+    def _held(self, text: str):
+        """A step the game never sees: the world is unchanged, so are the admissible commands."""
+        return text, self.score, False, dict(self.infos)
+
+    # -- the gym env's interface
+    def reset(self):
+        self._reset_state()
+        obs, infos = self.inner.reset()
+        return self._shown(obs, infos)
+
+    def step(self, command: str):
+        import re
+
+        cmd = self.command(command)
+        if cmd is None:
+            self.last_use = None
+            return self._held(_NOTHING)
+        if self.kind == "stuck":
+            m = re.fullmatch(rf"open ({self.what} \d+)", cmd)
+            if m and cmd in (self.infos.get("admissible_commands") or [cmd]):
+                n = self.opens[m.group(1)] = self.opens.get(m.group(1), 0) + 1
+                if n < self.k:
+                    return self._held(_NOTHING)
+        if self.kind == "slow":
+            m = re.fullmatch(rf"{self.what} (.+) with (.+)", cmd)
+            if m:
+                self.uses = self.uses + 1 if self.last_use == cmd else 1
+                self.last_use = cmd
+                if self.uses < self.k and cmd in (self.infos.get("admissible_commands") or [cmd]):
+                    return self._held(_SLOW_TEXT[self.what].format(r=m.group(2)))
+                self.last_use, self.uses = None, 0
+            else:
+                self.last_use, self.uses = None, 0
+        obs, score, done, infos = self.inner.step(cmd)
+        self.score = float(score)
+        obs, infos = self._shown(obs, infos)
+        return obs, score, done, infos
+
+    def close(self):
+        self.inner.close()
+
+
+def _alfworld_domain(base_name: str, drift: str):
+    from kintsugi.domains.alfworld import DOMAIN as Base
+    from kintsugi.domains.alfworld.env import AlfworldEnv, load_game
+
+    _alfworld_kind(drift)
+
+    class DriftEnv(AlfworldEnv):
+        def reset(self):
+            if self._env is None:
+                self._env = AlfworldDriftGame(load_game(self.gamefile, self.request_infos, self.horizon), drift)
+            return super().reset()
+
+    class DriftDomain(Base):
+        name = f"{base_name}~{drift}"
+
+        def make_env(self, spec):
+            return DriftEnv(spec)
+
+    return DriftDomain
+
+
+def untouched(domain: str, drift: str, states, calls) -> bool:
+    """Whether a drift provably leaves the recorded rollouts of the unmutated KB as they
+    are: ``states`` are the states it decided on, ``calls`` the rendered primitive calls of
+    each decision (the same order). ALFWorld only; False (roll it out) when unsure.
+
+    The wrapper changes nothing but texts that name the drift's word (``rename``), the
+    ``open`` of a receptacle of the drift's type (``stuck``) and the drift's appliance
+    verb (``slow``); a rollout where none of them occurs is the same rollout."""
+    import re
+
+    if domain != "alfworld":
+        return False
+    kind, what, _k = _alfworld_kind(drift)
+    if kind == "rename":
+        word = re.compile(rf"(?:^|[\s_(]){re.escape(what)}(?:$|[\s_.,)])")
+        return not any(isinstance(a, str) and (a == what or word.search(a)) for st in states for f in st.facts for a in f)
+    if kind == "stuck":
+        pat = re.compile(rf"command\('open {re.escape(what)}_\d+'\)")
+    elif kind == "slow":
+        pat = re.compile(rf"command\('{what} ")
+    else:
+        return False  # a phrasing drift changes the admissible commands of every state
+    return not any(pat.match(c) for cs in calls for c in cs)
+
+
 # ----------------------------------------------------------------------------- registry
 
-FACTORIES = {"kitchen": _kitchen_domain, "metaworld": _metaworld_domain, "textcraft": _textcraft_domain}
+FACTORIES = {"kitchen": _kitchen_domain, "metaworld": _metaworld_domain, "textcraft": _textcraft_domain, "alfworld": _alfworld_domain}
 
 
 def register(domain: str, drift: str) -> str:
@@ -385,7 +595,7 @@ def main(argv=None) -> int:
     from kintsugi.gate import load_kb
     from kintsugi.verifier import Bank, Verifier
 
-    kbs = {"kitchen": "kb/examples/kitchen.kb", "textcraft": "kb/textcraft/textcraft.kb", "metaworld": "kb/metaworld/metaworld.kb"}
+    kbs = {"kitchen": "kb/examples/kitchen.kb", "textcraft": "kb/textcraft/textcraft.kb", "metaworld": "kb/metaworld/metaworld.kb", "alfworld": "kb/alfworld/alfworld.kb"}
     ap = argparse.ArgumentParser(description="Run a KB in drifted worlds of the repair benchmark.")
     ap.add_argument("--domain", required=True, choices=sorted(kbs))
     ap.add_argument("--drift", action="append", default=[], help="a drift name (repeatable; 'none' = the undrifted world; default: every drift)")
