@@ -11,7 +11,64 @@ import time
 from pathlib import Path
 
 from kintsugi.commands_edit import add_verifier_args, backend_config
-from kintsugi.errors import KintsugiError
+from kintsugi.errors import UsageError
+
+
+#: exit codes of ``kintsugi repair`` beyond the shared ones (:data:`kintsugi.errors.EXIT_CODES`)
+REPAIR_EXIT = {0: "the focus bank improved, or was already fully solved", 1: "no accepted edit improved the focus bank"}
+
+
+def _banks(args):
+    from kintsugi.commands_edit import _bank_options
+    from kintsugi.verifier import Bank
+
+    opts = _bank_options(args)
+    return Bank(args.domain, args.focus, args.limit, opts), Bank(args.domain, args.protect, args.limit, opts)
+
+
+def _gate_verifier(args, gate: str, banks, out):
+    """The verifier of the loop's gate: ``local`` = in process (:class:`~.search.rollout.LocalVerifier`:
+    the KB compiled once per version, a candidate's rollout stopped once it can no longer pass;
+    the same acceptance rule), ``pool`` = the pool-backed :class:`~kintsugi.verifier.Verifier`
+    (a worker pool per evaluation, the KB file re-parsed by each). ``local`` needs the local backend."""
+    from kintsugi.verifier import Verifier
+
+    backend = backend_config(args)
+    if gate == "local" and backend.name != "local":
+        raise UsageError(f"--gate local runs episodes in this process; it cannot use --backend {backend.name} (use --gate pool)")
+    kw = dict(health=args.health, smoke=args.smoke, workers=args.workers, allow_heldout=args.allow_heldout, backend=backend)
+    if gate == "pool":
+        return Verifier(args.domain, *banks, **kw)
+    return _progress_verifier_class()(args.domain, *banks, out=out, **kw)
+
+
+def _progress_verifier_class():
+    from .search.rollout import LocalVerifier
+
+    class _Progress(LocalVerifier):
+        """:class:`LocalVerifier` that says, on ``out``, how far a long evaluation is (every
+        ``every`` seconds, only for evaluations that run longer than that)."""
+
+        def __init__(self, *a, out=None, every: float = 10.0, **kw):
+            super().__init__(*a, **kw)
+            self.out = out or sys.stderr
+            self.every = every
+
+        def _rollout(self, kb, bank, order=None, stop=None):
+            t0 = time.perf_counter()
+            shown = [t0]
+            total = len(order) if order is not None else len(bank.specs())
+
+            def watched(recs, left):
+                now = time.perf_counter()
+                if now - shown[0] >= self.every:
+                    shown[0] = now
+                    print(f"         ... {bank.name}: {len(recs)}/{total} episodes, {sum(r.success for r in recs)} solved, {now - t0:.0f} s", file=self.out, flush=True)
+                return stop(recs, left) if stop is not None else False
+
+            return super()._rollout(kb, bank, order, watched)
+
+    return _Progress
 
 
 def cmd_evolve(args) -> int:
@@ -19,10 +76,12 @@ def cmd_evolve(args) -> int:
     from .loop import evolve
 
     run_dir = args.run_dir or Path("runs") / f"evolve-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
+    banks = _banks(args)
     result = evolve(
         args.domain, args.kb, make_editor(args.editor, api_base=args.api_base, timeout=args.llm_timeout, max_turns=args.max_turns), focus=args.focus, protect=args.protect, run_dir=run_dir,
         rounds=args.rounds, health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit,
         split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=backend_config(args),
+        banks=banks, verifier=_gate_verifier(args, args.gate, banks, sys.stderr),
     )
     print(json.dumps({"run_dir": str(result.run_dir), "final_focus": list(result.final_focus), "budget": result.budget}, indent=2))
     return 0
@@ -36,13 +95,24 @@ def cmd_repair(args) -> int:
     from .search import SearchEditor
 
     if args.budget_episodes is not None and args.budget_episodes < 1:
-        raise KintsugiError("--budget-episodes must be positive")
+        raise UsageError("--budget-episodes must be positive")
+    if args.rounds < 1:
+        raise UsageError("--rounds must be positive")
+    if args.max_accepted is not None and args.max_accepted < 1:
+        raise UsageError("--max-accepted must be positive")
+    load_kb(args.kb)  # a missing or broken KB is an error before anything is written
+    gate = args.gate or ("local" if backend_config(args).name == "local" else "pool")
     run_dir = args.run_dir or Path("runs") / f"repair-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
+    banks = _banks(args)
+    verifier = _gate_verifier(args, gate, banks, sys.stderr)
+    print(f"repair {args.kb}: domain {args.domain}, focus {args.focus}, protect {args.protect}, gate {gate}"
+          f"{', at most ' + str(args.budget_episodes) + ' evaluation episodes' if args.budget_episodes else ''}; run directory {run_dir}", file=sys.stderr, flush=True)
     editor = SearchEditor(args.seed)
     result = evolve(
         args.domain, args.kb, editor, focus=args.focus, protect=args.protect, run_dir=run_dir, rounds=args.rounds,
         health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit, budget_episodes=args.budget_episodes,
         split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=backend_config(args),
+        banks=banks, max_accepted=args.max_accepted, verifier=verifier,
     )
     repaired = Path(result.run_dir) / "kb" / "active.kb"
     if args.output:
@@ -50,8 +120,9 @@ def cmd_repair(args) -> int:
     solved, total = result.final_focus
     start = round(result.curve[0][1] * total) if result.curve else 0
     print(json.dumps({
-        "run_dir": str(result.run_dir), "kb": str(args.output or repaired), "focus_before": [start, total], "final_focus": [solved, total],
+        "run_dir": str(result.run_dir), "kb": str(args.output or repaired), "gate": gate, "focus_before": [start, total], "final_focus": [solved, total],
         "budget": result.budget, "screened": sum(r["screened"] for r in editor.stats), "skipped_no_change": sum(r["no_change"] for r in editor.stats),
+        "stopped_early": len(getattr(verifier, "stopped_early", ())),
     }, indent=2))
     return 0 if solved > start or solved == total else 1
 
@@ -62,6 +133,11 @@ def cmd_export(args) -> int:
 
     sys.stdout.write(export_markdown(load_kb(args.kb)))
     return 0
+
+
+GATE_HELP = ("the gate's verifier: local = episodes in this process, the KB compiled once per version, a candidate's rollout "
+             "stopped once it can no longer pass (the same acceptance rule and ledger records; an environment step that hangs is "
+             "not killed, the episode wall budget is checked between steps); pool = a worker pool per evaluation")
 
 
 def register(add) -> None:
@@ -75,9 +151,13 @@ def register(add) -> None:
                     "with --editor litellm:openai/<alias> (no provider key needed or sent; default $KINTSUGI_LITELLM_API_BASE)")
     sp.add_argument("--llm-timeout", type=float, help="litellm editor: seconds per model request (default 120); a request that times out is retried, then the run stops (exit 1)")
     sp.add_argument("--max-turns", type=int, help="litellm editor: model turns per round before the round counts as no diff (default 12)")
+    sp.add_argument("--gate", choices=("pool", "local"), default="pool", help=GATE_HELP + " (default pool)")
     add_verifier_args(sp)
 
     sp = add("repair", "repair a KB from its failure traces with the search editor (no LLM); every candidate goes through the gate", cmd_repair)
+    sp.epilog = "repair exit codes:\n" + "\n".join(f"  {c:>3}  {t}" for c, t in REPAIR_EXIT.items()) + "\n" + (sp.epilog or "")
+    sp.add_argument("--gate", choices=("local", "pool"), help=GATE_HELP + " (default local with the local backend, else pool)")
+    sp.add_argument("--max-accepted", type=int, help="stop after this many accepted edits")
     sp.add_argument("kb", help="the KB to repair (left unchanged unless -o names it)")
     sp.add_argument("--budget-episodes", type=int, help="stop proposing once the gate has spent this many evaluation episodes")
     sp.add_argument("--rounds", type=int, default=30, help="at most this many proposals (default 30)")
