@@ -13,6 +13,9 @@ and the hand (``robot0_eef_*``). Raw facts (declared in ``contract.kb``):
   for the hand, 0 = pointing straight down);
 * ``heading(E, CX, CY)``: the unit x axis of ``E`` in the table plane x1000 (so the KB can
   place points along an object without trigonometry);
+* ``axis(E, A, CX, CY, CZ)``: the direction of ``E``'s own axis ``A`` (x, y, z) in the world
+  frame, x1000 (the columns of its rotation matrix; a point fixed on an object at offset
+  (a, b, c) in its own axes is at ``pos + (a*X + b*Y + c*Z) / 1000``);
 * ``rel(E, A, V)``: robosuite's own relative vector object minus hand (``gripper_to_*``,
   ``*_to_eef_pos``), mm, where the dict has one;
 * ``opening(V)``: the finger gap, mm (about 80 open, 0 closed empty);
@@ -52,9 +55,10 @@ class Quantization:
     pos_mm: int = 1
     deg: int = 1
     heading_milli: int = 10
+    axis_milli: int = 1
 
     def __post_init__(self) -> None:
-        if min(self.pos_mm, self.deg, self.heading_milli) < 1:
+        if min(self.pos_mm, self.deg, self.heading_milli, self.axis_milli) < 1:
             raise ValueError("quantization steps must be positive integers")
 
 
@@ -106,6 +110,8 @@ def raw_facts(obs: Mapping[str, Any], task: str, q: Quantization = DEFAULT_Q) ->
         facts.append(("tilt", name, quantize(tilt, q.deg)))
         c, s = math.cos(math.radians(yaw)), math.sin(math.radians(yaw))
         facts.append(("heading", name, quantize(c * 1000.0, q.heading_milli), quantize(s * 1000.0, q.heading_milli)))
+        for k, axis in enumerate(AXES):
+            facts.append(("axis", name, axis) + tuple(quantize(float(m[i, k]) * 1000.0, q.axis_milli) for i in range(3)))
 
     pose(HAND, obs["robot0_eef_pos"], obs["robot0_eef_quat"])
     for name, (pkey, qkey) in entities(obs).items():

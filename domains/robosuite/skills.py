@@ -22,6 +22,16 @@ Primitives (declared in ``contract.kb``):
     turn the hand about the vertical to the yaw nearest to D degrees among D + k*S
     (S = 360 for an asymmetric grasp, 180 for a two-finger grasp of a bar, 90 for a
     cube); the target is latched.
+``orient_to(ZX, ZY, ZZ, XX, XY, XZ)``
+    turn the hand to the frame whose z axis (the approach, from the palm out between the
+    fingers) points along (ZX, ZY, ZZ) and whose x axis points along (XX, XY, XZ) (made
+    perpendicular to z; the fingers open along y = z x x); world directions x1000. The
+    target is latched (a later ``rotate_to_yaw`` returns to the pointing-down mode).
+``level(VX, VY, VZ, TX, TY, TZ)``
+    this step only: turn the hand by the smallest rotation that takes the direction
+    (VX, VY, VZ) onto (TX, TY, TZ), e.g. a held object's observed axis onto the vertical,
+    keeping the latched target's turn about (TX, TY, TZ) (closed loop on the object, not
+    the hand, so a part that pivots in the fingers is still set straight).
 ``hold()``
     no translation.
 ``grip(E)``
@@ -38,7 +48,7 @@ import numpy as np
 from kintsugi.domain import PrimitiveCall
 from kintsugi.errors import DomainError
 
-PRIMITIVES = {"move_to": 4, "push_along": 4, "rotate_to_yaw": 2, "hold": 0, "grip": 1}
+PRIMITIVES = {"move_to": 4, "push_along": 4, "rotate_to_yaw": 2, "orient_to": 6, "level": 6, "hold": 0, "grip": 1}
 
 #: orientation gain: action per radian of error (1 = 0.5 rad of goal motion per step)
 ROT_GAIN = 2.0
@@ -111,6 +121,37 @@ def nearest_yaw(current: float, target: float, symmetry: int) -> float:
     return min(ok, key=lambda c: (abs(c - current), c))
 
 
+def unit(v: Sequence[float]) -> np.ndarray | None:
+    a = np.asarray(v, dtype=float)
+    n = float(np.linalg.norm(a))
+    return None if n < 1e-9 else a / n
+
+
+def hand_frame(z: Sequence[float], x: Sequence[float]) -> np.ndarray:
+    """The rotation whose z column points along ``z`` and x column along ``x`` (made perpendicular)."""
+    zz = unit(z)
+    if zz is None:
+        raise DomainError("orient_to needs a non-zero approach direction")
+    xx = np.asarray(x, dtype=float) - zz * float(np.dot(x, zz))
+    xx = unit(xx)
+    if xx is None:
+        raise DomainError("orient_to needs an x direction that is not along the approach")
+    return np.stack([xx, np.cross(zz, xx), zz], axis=1)
+
+
+def min_rotation(v: Sequence[float], t: Sequence[float]) -> np.ndarray:
+    """Axis-angle vector of the smallest rotation taking direction ``v`` onto ``t``."""
+    a, b = unit(v), unit(t)
+    if a is None or b is None:
+        return np.zeros(3)
+    c = np.cross(a, b)
+    s = float(np.linalg.norm(c))
+    ang = math.atan2(s, float(np.dot(a, b)))
+    if s < 1e-9:
+        return np.zeros(3)
+    return c / s * ang
+
+
 class Controller:
     """Turns the ground calls of one decision into an action; holds the latched effort and yaw."""
 
@@ -118,10 +159,12 @@ class Controller:
         self.has_gripper = has_gripper
         self.effort = -1.0
         self.yaw: float | None = None
+        self.frame: np.ndarray | None = None  # a latched orient_to target (None: pointing down at self.yaw)
 
     def reset(self, eef_quat: Sequence[float] | None = None) -> None:
         self.effort = -1.0
         self.yaw = None  # the yaw at the first step (on the wrist's continuous scale)
+        self.frame = None
 
     def action(self, calls: Iterable[PrimitiveCall], obs: Mapping[str, np.ndarray]) -> np.ndarray:
         hand = np.asarray(obs["robot0_eef_pos"], dtype=float)
@@ -131,6 +174,7 @@ class Controller:
         if self.yaw is None:
             self.yaw = now
         delta = np.zeros(3)
+        level = None
         for call in calls:
             arity = PRIMITIVES.get(call.name)
             if arity is None:
@@ -148,12 +192,23 @@ class Controller:
             elif call.name == "rotate_to_yaw":
                 deg, sym = call.args
                 self.yaw = nearest_yaw(now, float(deg), int(sym))
+                self.frame = None
+            elif call.name == "orient_to":
+                self.frame = hand_frame(call.args[:3], call.args[3:])
+            elif call.name == "level":
+                level = (call.args[:3], call.args[3:])
             elif call.name == "hold":
                 delta = np.zeros(3)
             elif call.name == "grip":
                 self.effort = float(np.clip(call.args[0] / 100.0, -1.0, 1.0))
-        step = max(-YAW_STEP, min(YAW_STEP, self.yaw - now))
-        want = rot_z(now + step) @ DOWN
-        rot = np.clip(ROT_GAIN * rotvec(want @ cur.T), -ROT_MAX, ROT_MAX)
+        if self.frame is not None:
+            err = rotvec(self.frame @ cur.T)
+        else:
+            step = max(-YAW_STEP, min(YAW_STEP, self.yaw - now))
+            err = rotvec((rot_z(now + step) @ DOWN) @ cur.T)
+        if level is not None:
+            t = unit(level[1])
+            err = min_rotation(*level) + (t * float(np.dot(err, t)) if t is not None else 0.0)
+        rot = np.clip(ROT_GAIN * err, -ROT_MAX, ROT_MAX)
         parts = [delta, rot] + ([np.array([self.effort])] if self.has_gripper else [])
         return np.concatenate(parts).astype(np.float64)
