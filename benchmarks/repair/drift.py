@@ -28,6 +28,13 @@ Drift kinds (the instances of each domain are drawn from seeded ranges, :func:`d
   - ``swap<i>``: a seeded raw ingredient is replaced in every recipe by another raw item.
   The recipes are changed in the game itself, so the observation lists the changed
   recipes exactly as the game prints them (the KB reads what it is shown).
+  Added after the first TextCraft drift run (all of the above were absorbed but two), as
+  kinds that break an assumption of the KB rather than its plan; their instances are drawn
+  with their own seed and come after the 49 above:
+  - ``stockout<n>``: every ``n``-th ``get`` of the episode is refused with the game's own
+    "Could not find <item>" and hands out nothing (the same command again works);
+  - ``stockfirst``: the first ``get`` of each item is refused that way.
+  The KB takes a refused ``get`` as "nobody hands this out" for the rest of the episode.
 
 * alfworld (a wrapper around the TextWorld game the adapter talks to: the observation
   text and admissible commands on the way out, the command text on the way in; the game
@@ -99,7 +106,9 @@ def _textcraft_drifts() -> tuple[str, ...]:
     names += [f"yield{d}" for d in (1, 2, 3)]
     names += [f"swap{i}" for i in range(1, 11)]
     rng.shuffle(names)
-    return tuple(names)
+    added = [f"stockout{n}" for n in (2, 3, 4, 5, 6, 8)] + ["stockfirst"]
+    random.Random(f"{DRIFT_SEED}-textcraft-stock").shuffle(added)
+    return tuple(names + added)
 
 
 #: ALFWorld type renames (old word -> new word; no new word is an ALFWorld type or a word of
@@ -332,11 +341,50 @@ def swapped_items(drift: str) -> tuple[str, str]:
     return old, new
 
 
+def _textcraft_stock(drift: str):
+    """A function (get commands so far, item, gets of that item so far) -> refused? of a
+    ``stock`` drift; None for the other TextCraft drifts."""
+    if drift == "stockfirst":
+        return lambda _n, _item, n_item: n_item == 1
+    if drift.startswith("stockout") and drift[8:].isdigit() and int(drift[8:]) >= 2:
+        every = int(drift[8:])
+        return lambda n, _item, _n_item: n % every == 0
+    if drift.startswith("stock"):
+        raise ValueError(f"bad textcraft drift {drift!r}")
+    return None
+
+
+class StockGame:
+    """A TextCraft game whose ``get`` is refused now and then (a ``stock`` drift)."""
+
+    def __init__(self, game, refuse):
+        import re
+
+        self.game, self.refuse = game, refuse
+        self.gets = 0
+        self.per_item: dict[str, int] = {}
+        self._get = re.compile(r"get ([0-9]+) (.*)")
+
+    def __getattr__(self, name):
+        return getattr(self.game, name)
+
+    def step(self, action: str):
+        m = self._get.match(action)
+        if m:
+            self.gets += 1
+            item = m.group(2)
+            self.per_item[item] = self.per_item.get(item, 0) + 1
+            if self.refuse(self.gets, item, self.per_item[item]):
+                return f"Could not find {item}", 0, False, False, {}
+        return self.game.step(action)
+
+
 def _textcraft_domain(base_name: str, drift: str):
     from kintsugi.domains.textcraft import env as tc
     from kintsugi.domains.textcraft import DOMAIN as Base
 
-    edit = _textcraft_recipe_edit(drift)
+    refuse = _textcraft_stock(drift)
+    edit = _textcraft_recipe_edit(drift) if refuse is None else (lambda tree: {})
     cache: dict = {}
 
     def drifted_game():
@@ -355,9 +403,10 @@ def _textcraft_domain(base_name: str, drift: str):
             seed = self.spec.seed if self.spec.seed is not None else tc.AGENTGYM_SEED
             if not isinstance(goal, str):
                 raise tc.DomainError(f"textcraft: episode {self.spec.episode_id} has no goal item")
-            self.game = drifted_game()
+            game = drifted_game() if refuse is None else tc._fresh_game()
             self.actions = 0
-            self.initial_text = tc.build_observation(self.game, goal, seed)
+            self.initial_text = tc.build_observation(game, goal, seed)
+            self.game = game if refuse is None else StockGame(game, refuse)
             return tc.Observation(facts=tc.tokenize_initial(self.initial_text), text=self.initial_text)
 
     class DriftDomain(Base):
