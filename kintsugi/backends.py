@@ -7,8 +7,16 @@ worker code is the same (:class:`EpisodeWorker`); only dispatch differs.
 Faults: a worker that dies mid-episode (killed, out of memory, a simulator that
 segfaults) is replaced and its episode is retried once (``retries``), then recorded as
 errored (``error_kind == "crashed"``). A worker whose episode has not come back well
-after the episode wall budget is killed and the episode recorded as ``budget``. Workers
-are recycled every ``recycle`` episodes, which bounds clingo's memory.
+after the episode wall budget is killed and the episode recorded as ``budget``. A worker
+whose resident memory has passed ``recycle_mb`` after an episode is replaced (this bounds
+clingo's memory; ``recycle`` also replaces workers every so many episodes).
+
+Both arms of ``kintsugi run --baseline`` go through the same local pool (:func:`run_specs`
+for the KB policy, :func:`run_baseline_specs` for a peer baseline): the same scheduling,
+the same recycling, the same heap housekeeping and the same CPU clock. Before it forks
+its workers, the pool calls the domain's ``preload()`` when it has one (MetaWorld imports
+its simulator package there), so the workers of both arms inherit those imports instead
+of each importing them again inside its first episode.
 
 Ray: ``--backend ray`` starts a local Ray instance with ``--workers`` CPUs, or joins a
 cluster given by ``--ray-address`` / ``RAY_ADDRESS``. Episodes go to actors (one CPU
@@ -17,6 +25,7 @@ each) that keep an environment adapter and a compiled KB between episodes.
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import sys
@@ -27,7 +36,7 @@ from typing import Any, Callable
 
 from .budgets import DEFAULT_BUDGETS, Budgets
 from .domain import EpisodeSpec
-from .episode import EpisodeRecord, run_episode
+from .episode import EpisodeRecord, run_episode, settle_heap
 from .errors import DomainError, KintsugiError
 
 BACKENDS = ("local", "ray")
@@ -43,8 +52,10 @@ class BackendConfig:
     workers: int = 1
     ray_address: str | None = None
     budgets: Budgets = DEFAULT_BUDGETS
-    #: episodes a worker runs before it is replaced (bounds clingo's memory)
-    recycle: int = 100
+    #: episodes a worker runs before it is replaced (None: no limit by count)
+    recycle: int | None = None
+    #: resident MB after an episode at which a worker is replaced (bounds clingo's memory; None: no limit)
+    recycle_mb: int | None = 2048
     #: times an episode whose worker died is run again before it is recorded as errored
     retries: int = 1
 
@@ -53,8 +64,8 @@ class BackendConfig:
             raise KintsugiError(f"unknown backend {self.name!r} (known: {', '.join(BACKENDS)})")
         if not isinstance(self.workers, int) or self.workers < 1:
             raise KintsugiError(f"--workers must be at least 1, got {self.workers!r}")
-        if self.recycle < 1 or self.retries < 0:
-            raise KintsugiError("recycle must be >= 1 and retries >= 0")
+        if (self.recycle is not None and self.recycle < 1) or (self.recycle_mb is not None and self.recycle_mb < 1) or self.retries < 0:
+            raise KintsugiError("recycle and recycle_mb must be >= 1 (or None) and retries >= 0")
         if self.ray_address is not None and self.name != "ray":
             raise KintsugiError("--ray-address needs --backend ray")
 
@@ -156,10 +167,41 @@ class EpisodeWorker:
         return rec
 
     def run_timed(self, spec: EpisodeSpec):
-        """(record, CPU seconds this process spent on it)."""
+        """(record, CPU seconds this process spent on it, its resident bytes afterwards)."""
         t = time.process_time()
         rec = self.run(spec)
-        return rec, time.process_time() - t
+        return rec, time.process_time() - t, _resident()
+
+
+class BaselineWorker:
+    """Holds a domain; runs episodes of one of its peer baselines (``Domain.baselines()``),
+    one at a time, with the heap housekeeping of :func:`kintsugi.episode.run_episode`."""
+
+    def __init__(self, domain_name: str, name: str):
+        from .registry import get_domain
+
+        self.domain = get_domain(domain_name)
+        self.fn = self.domain.baselines()[name]
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def run_timed(self, spec: EpisodeSpec):
+        """(record dict with ``wall_s`` and ``cpu_s``, CPU seconds, resident bytes afterwards)."""
+        w, t = time.perf_counter(), time.process_time()
+        settle_heap()  # what run_episode does first, inside the episode's clocks there too
+        settled = time.perf_counter() - w
+        rec = dict(self.fn(spec))
+        cpu = time.process_time() - t
+        rec["wall_s"] = float(rec.get("wall_s", time.perf_counter() - w)) + settled
+        rec.setdefault("cpu_s", round(cpu, 4))
+        return rec, cpu, _resident()
+
+
+def _resident() -> int:
+    from .episode import _resident as resident
+
+    return resident()
 
 
 def crashed_record(spec: EpisodeSpec, how: str, attempts: int):
@@ -181,8 +223,10 @@ def killed_record(spec: EpisodeSpec, budgets: Budgets):
 class _Scheduler:
     """Bookkeeping shared by both backends: queue, attempts, results in bank order."""
 
-    def __init__(self, cfg: BackendConfig, specs: list[EpisodeSpec], on_record, on_start, stats: RunStats):
+    def __init__(self, cfg: BackendConfig, specs: list[EpisodeSpec], on_record, on_start, stats: RunStats, dicts: bool = False):
         self.cfg, self.specs, self.stats = cfg, specs, stats
+        #: records are dicts (a baseline's), so the records of crashed or killed episodes are too
+        self.dicts = dicts
         self.queue = deque(range(len(specs)))
         self.attempts = [0] * len(specs)
         self.results: list[Any] = [None] * len(specs)
@@ -211,11 +255,13 @@ class _Scheduler:
         if self.on_start:
             self.on_start(self.specs[idx], pid)
 
-    def done(self, idx: int, rec, cpu_s: float = 0.0) -> None:
+    def done(self, idx: int, rec, cpu_s: float = 0.0, resident: int = 0) -> None:
+        if self.dicts and isinstance(rec, EpisodeRecord):
+            rec = rec.summary_dict()
         self.stats.cpu_s += cpu_s
         self.results[idx] = rec
         self.left -= 1
-        self.stats.episode_s += rec.wall_s
+        self.stats.episode_s += float(rec["wall_s"] or 0.0) if isinstance(rec, dict) else rec.wall_s
         if self.on_record:
             self.on_record(rec)
 
@@ -226,6 +272,13 @@ class _Scheduler:
         else:
             self.stats.crashed += 1
             self.done(idx, crashed_record(self.specs[idx], how, self.attempts[idx]))
+
+    def recycle(self, count: int, resident: int) -> bool:
+        """Whether a worker that has run ``count`` episodes and now holds ``resident`` bytes is
+        replaced before its next episode (only while episodes are left to run)."""
+        cfg = self.cfg
+        due = (cfg.recycle is not None and count >= cfg.recycle) or (cfg.recycle_mb is not None and resident > cfg.recycle_mb * 2**20)
+        return due and bool(self.queue)
 
     def timed_out(self, idx: int) -> None:
         self.stats.killed += 1
@@ -259,7 +312,35 @@ def run_specs(
         if cfg.name == "ray":
             _run_ray(cfg, domain_name, kb_path, episode_kw, sched, t0)
         else:
-            _run_local(cfg, domain_name, kb_path, episode_kw, sched, engine, t0)
+            make = functools.partial(_kb_worker, domain_name, kb_path, cfg.budgets, episode_kw)
+            _run_local(cfg, domain_name, make, sched, t0, preloaded=(kb_path, engine))
+    stats.wall_s = time.perf_counter() - t0
+    return sched.results
+
+
+def run_baseline_specs(
+    cfg: BackendConfig,
+    domain_name: str,
+    name: str,
+    specs: list[EpisodeSpec],
+    *,
+    on_record: Callable | None = None,
+    stats: RunStats | None = None,
+) -> list[dict]:
+    """Run every episode with the domain's peer baseline ``name`` on the local pool, as
+    :func:`run_specs` runs the KB policy (same scheduling, recycling, housekeeping and CPU
+    clock; a Ray configuration runs it on the local pool with as many workers). Records
+    (dicts, with ``wall_s`` and ``cpu_s``) come back in bank order."""
+    from .registry import get_domain
+
+    if name not in get_domain(domain_name).baselines():
+        raise DomainError(f"domain {domain_name} has no baseline {name!r}")
+    stats = stats if stats is not None else RunStats("local", cfg.workers)
+    stats.backend, stats.workers, stats.episodes = "local", cfg.workers, len(specs)
+    t0 = time.perf_counter()
+    sched = _Scheduler(cfg, specs, on_record, None, stats, dicts=True)
+    if specs:
+        _run_local(cfg, domain_name, functools.partial(BaselineWorker, domain_name, name), sched, t0)
     stats.wall_s = time.perf_counter() - t0
     return sched.results
 
@@ -283,14 +364,19 @@ def _die_with_parent() -> None:
             pass
 
 
-def _local_main(conn, domain_name: str, kb_path: str, budgets: Budgets, episode_kw: dict | None) -> None:
+def _kb_worker(domain_name: str, kb_path: str, budgets: Budgets, episode_kw: dict | None) -> EpisodeWorker:
+    worker = EpisodeWorker(domain_name, kb_path, None, budgets, episode_kw, engine=_PRELOADED.get(kb_path))
+    _PRELOADED.clear()
+    return worker
+
+
+def _local_main(conn, make: Callable) -> None:
     _die_with_parent()
     for end in list(_PARENT_ENDS):  # else a dead parent's pipe never reads as closed here
         end.close()
     _PARENT_ENDS.clear()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles ^C and stops its workers
-    worker = EpisodeWorker(domain_name, kb_path, None, budgets, episode_kw, engine=_PRELOADED.get(kb_path))
-    _PRELOADED.clear()
+    worker = make()
     while True:
         try:
             spec = conn.recv()
@@ -301,11 +387,23 @@ def _local_main(conn, domain_name: str, kb_path: str, budgets: Budgets, episode_
         conn.send(worker.run_timed(spec))
 
 
+def _preload(domain_name: str) -> None:
+    """The domain's ``preload()`` (imports its workers would each repeat), in the parent."""
+    from .registry import get_domain
+
+    fn = getattr(get_domain(domain_name), "preload", None)
+    if callable(fn):
+        try:
+            fn()
+        except DomainError:  # e.g. a package missing: each episode reports it
+            pass
+
+
 class _Proc:
-    def __init__(self, ctx, args):
+    def __init__(self, ctx, make: Callable):
         self.conn, child = ctx.Pipe()
         _PARENT_ENDS.add(self.conn)
-        self.proc = ctx.Process(target=_local_main, args=(child, *args), daemon=True)
+        self.proc = ctx.Process(target=_local_main, args=(child, make), daemon=True)
         self.proc.start()
         child.close()
         self.task: tuple[int, float] | None = None
@@ -339,18 +437,21 @@ class _Proc:
         return f"exit code {code}"
 
 
-def _run_local(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, engine, t0) -> None:
+def _run_local(cfg, domain_name, make: Callable, sched: _Scheduler, t0, preloaded: tuple | None = None) -> None:
+    """Run the scheduler's episodes on ``cfg.workers`` processes, each holding ``make()``
+    (an :class:`EpisodeWorker` or a :class:`BaselineWorker`)."""
     import multiprocessing as mp
     from multiprocessing.connection import wait
 
     fork = sys.platform.startswith("linux")
     ctx = mp.get_context("fork" if fork else "spawn")
     if fork:
-        _PRELOADED[kb_path] = engine  # children inherit the compiled KB instead of compiling it again
-    args = (domain_name, kb_path, cfg.budgets, episode_kw)
+        _preload(domain_name)  # inherited by every worker, of either arm
+        if preloaded is not None:
+            _PRELOADED[preloaded[0]] = preloaded[1]  # children inherit the compiled KB instead of compiling it again
     procs: list[_Proc] = []
     try:
-        procs = [_Proc(ctx, args) for _ in range(min(cfg.workers, sched.left))]
+        procs = [_Proc(ctx, make) for _ in range(min(cfg.workers, sched.left))]
         sched.stats.worker_pids = [p.proc.pid for p in procs]
         sched.stats.startup_s = time.perf_counter() - t0
         kill_after = cfg.budgets.kill_after()
@@ -384,7 +485,7 @@ def _run_local(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, engine,
                         p.task = None
                         p.count += 1
                         sched.done(idx, *rec)
-                        replace = p.count >= cfg.recycle and bool(sched.queue)
+                        replace = sched.recycle(p.count, rec[2])
                 elif kill_after is not None and time.monotonic() - p.task[1] > kill_after:
                     p.stop(kill=True)
                     sched.timed_out(idx)
@@ -394,10 +495,11 @@ def _run_local(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, engine,
                     p.task = None
                     p.stop(kill=not p.proc.is_alive() or p.conn.closed)
                     n = procs.index(p)
-                    procs[n] = _Proc(ctx, args)
+                    procs[n] = _Proc(ctx, make)
                     sched.stats.worker_pids.append(procs[n].proc.pid)
     finally:
-        _PRELOADED.pop(kb_path, None)
+        if preloaded is not None:
+            _PRELOADED.pop(preloaded[0], None)
         for p in procs:
             p.stop(kill=p.task is not None)
 
@@ -475,7 +577,7 @@ def _run_ray(cfg, domain_name, kb_path, episode_kw, sched: _Scheduler, t0) -> No
                     else:
                         s["count"] += 1
                         sched.done(idx, *rec)
-                        replace = s["count"] >= cfg.recycle and bool(sched.queue)
+                        replace = sched.recycle(s["count"], rec[2])
                 elif kill_after is not None and time.monotonic() - s["task"][1] > kill_after:
                     sched.timed_out(idx)
                     replace = True

@@ -130,8 +130,11 @@ def cmd_run(args) -> int:
         if name not in domain.baselines():
             raise DomainError(f"domain {args.domain} has no baseline {name!r} (has: {', '.join(domain.baselines()) or 'none'})")
         t1 = time.perf_counter()
-        brecs = run_baseline(args.domain, name, specs, workers=args.workers, progress=not args.no_progress)
+        bstats = RunStats("local", cfg.workers)
+        # the same local pool as the KB policy's (scheduling, recycling, clocks); on Ray too
+        brecs = run_baseline(args.domain, name, specs, progress=not args.no_progress, backend=cfg, stats=bstats)
         bsum = summarize(brecs, wall_s=time.perf_counter() - t1)
+        bsum["backend"] = bstats.as_dict()
         bsum["kb_over_baseline"] = ratios = _ratios(summary, records, len(new), stats, bsum, brecs)
         baselines[name] = bsum
         _print_summary(f"baseline {name}", bsum)

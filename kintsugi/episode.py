@@ -70,7 +70,8 @@ def _resident() -> int:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def _settle_heap() -> None:
+def settle_heap() -> None:
+    """Before an episode: freeze the heap, after a full collection when memory grew (above)."""
     if GC_REFRESH_GROWTH <= 0 or not gc.isenabled():
         return
     now = _resident()
@@ -98,7 +99,7 @@ def run_episode(
     when the episode fails (or always, with ``save_traces="all"``) and ``keep_log`` is set,
     every step is decided again with its proof trace (and why-not on the last state)."""
     t0 = time.perf_counter()  # the record's wall time includes the heap's housekeeping
-    _settle_heap()
+    settle_heap()
     # the episode wall budget does not: a full collection of a large inherited heap (a
     # worker forked from a big process) can take a second before the episode starts
     t_budget = time.perf_counter()

@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing as mp
 import os
 import sys
-import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 from .backends import BackendConfig, run_specs
 from .domain import EpisodeSpec
@@ -22,23 +20,6 @@ from .episode import EpisodeRecord, run_episode
 __all__ = ["EpisodeRecord", "default_workers", "kb_digest", "run_bank", "run_baseline", "run_episode", "summarize", "write_records"]
 
 # ------------------------------------------------------------------ banks
-
-_WORKER: dict[str, Any] = {}
-
-
-def _baseline_work(args) -> dict:
-    name, spec = args
-    return _timed_baseline(_WORKER["domain"].baselines()[name], spec)
-
-
-def _timed_baseline(fn, spec) -> dict:
-    """One baseline episode, with the CPU seconds its process spent on it (``cpu_s``), the
-    same measure the KB policy's workers report, so the two can be compared under load."""
-    c0 = time.process_time()
-    rec = dict(fn(spec))
-    rec.setdefault("cpu_s", round(time.process_time() - c0, 4))
-    return rec
-
 
 def kb_digest(path: str) -> str:
     from .syntax import format_kb, kb_from_modules, load_modules
@@ -78,23 +59,16 @@ def run_bank(
     return out
 
 
-def run_baseline(domain_name: str, name: str, specs: list[EpisodeSpec], *, workers: int = 1, progress: bool = True) -> list[dict]:
-    from .registry import get_domain
+def run_baseline(domain_name: str, name: str, specs: list[EpisodeSpec], *, workers: int = 1, progress: bool = True, backend=None, stats=None) -> list[dict]:
+    """Run every episode with the domain's peer baseline ``name`` in worker processes, as
+    :func:`run_bank` runs the KB policy (the local pool of ``backend``, default ``workers``
+    processes: same scheduling, recycling and clocks); records (dicts with ``wall_s`` and
+    ``cpu_s``, the CPU seconds its process spent on it) come back in bank order."""
+    from .backends import run_baseline_specs
 
-    domain = get_domain(domain_name)
-    _WORKER["domain"] = domain
+    cfg = backend if backend is not None else BackendConfig(workers=max(1, workers))
     bar = _progress(len(specs), name, progress)
-    out: list[dict] = []
-    if workers <= 1:
-        for spec in specs:
-            out.append(_timed_baseline(domain.baselines()[name], spec))
-            bar(bool(out[-1].get("success")))
-    else:
-        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-        with ctx.Pool(workers) as pool:
-            for rec in pool.imap(_baseline_work, [(name, s) for s in specs], chunksize=1):
-                out.append(rec)
-                bar(bool(rec.get("success")))
+    out = run_baseline_specs(cfg, domain_name, name, specs, on_record=lambda rec: bar(bool(rec.get("success"))), stats=stats)
     bar(None)
     return out
 

@@ -59,6 +59,18 @@ class MetaWorldDomain(SeedSplitDomain):
     def make_env(self, spec: EpisodeSpec) -> MetaWorldEnv:
         return MetaWorldEnv(spec)
 
+    def preload(self) -> None:
+        """Import MetaWorld (0.3-0.4 s) and its scripted policies, once, in a process about to
+        fork episode workers (``kintsugi.backends``): the workers of both arms inherit them."""
+        import warnings
+
+        from .env import _metaworld
+
+        _metaworld()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import metaworld.policies  # noqa: F401
+
     def default_kb(self) -> str | None:
         return repo_kb("metaworld", "metaworld.kb")
 

@@ -1,0 +1,134 @@
+"""Both arms of `kintsugi run --baseline` on the same local pool: the peer baseline runs in
+worker processes scheduled, recycled and clocked like the KB policy's; the domain's
+``preload()`` runs once, in the parent, and every worker of either arm inherits it;
+workers are replaced by memory (``recycle_mb``) or count (``recycle``), by the same rule."""
+
+from __future__ import annotations
+
+import os
+import sys
+import types
+
+import pytest
+
+from kintsugi import registry
+from kintsugi.backends import BackendConfig, RunStats, _Scheduler, run_baseline_specs, run_specs
+from kintsugi.domain import Domain, EpisodeSpec, Observation, StepResult
+from kintsugi.errors import DomainError, KintsugiError
+
+KB = """kb twoarm.
+type place.
+raw at(place) "where the agent is".
+primitive command(str).
+skill GO(P: place) = command("go {P}").
+operator go(P: place) pre at(P) skill GO(P).
+rule Go priority 1 when at(P) do go(P).
+"""
+
+#: set by preload() in the process that calls it (forked workers inherit the value)
+PRELOADED = {"pid": None, "calls": 0}
+
+
+class _Env:
+    def __init__(self, spec):
+        self.steps = 0
+
+    def reset(self):
+        return Observation((("at", "a"),))
+
+    def execute(self, calls):
+        self.steps += 1
+        won = self.steps >= 2
+        return StepResult(Observation((("at", "a"),)), float(won), won, won, False, f"preloaded by {PRELOADED['pid']}")
+
+    def close(self):
+        pass
+
+
+def _peer(spec):
+    return {"episode_id": spec.episode_id, "family": spec.family, "success": spec.family != "lose", "steps": 2,
+            "pid": os.getpid(), "preloaded_by": PRELOADED["pid"]}
+
+
+class TwoArmDomain(Domain):
+    name = "twoarm"
+
+    def banks(self):
+        return {"b": "six episodes, two families"}
+
+    def episodes(self, bank, **options):
+        return [EpisodeSpec("twoarm", bank, f"{fam}{i}", 10, fam) for fam in ("win", "lose") for i in range(3)]
+
+    def make_env(self, spec):
+        return _Env(spec)
+
+    def preload(self):
+        PRELOADED["pid"] = os.getpid()
+        PRELOADED["calls"] += 1
+
+    def baselines(self):
+        return {"peer": _peer}
+
+
+@pytest.fixture
+def twoarm(tmp_path, monkeypatch):
+    mod = types.ModuleType("kintsugi_test_twoarm_domain")
+    mod.DOMAIN = TwoArmDomain
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    monkeypatch.setitem(registry.BUILTIN_DOMAINS, "twoarm", mod.__name__)
+    monkeypatch.setitem(PRELOADED, "pid", None)
+    monkeypatch.setitem(PRELOADED, "calls", 0)
+    kb = tmp_path / "twoarm.kb"
+    kb.write_text(KB, encoding="utf-8")
+    return str(kb)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers inherit the parent's preload by fork")
+def test_baseline_runs_on_the_pool_in_bank_order_with_cpu_and_inherited_preload(twoarm):
+    specs = TwoArmDomain().episodes("b")
+    stats = RunStats("local", 2)
+    seen = []
+    recs = run_baseline_specs(BackendConfig(workers=2), "twoarm", "peer", specs, on_record=seen.append, stats=stats)
+    assert [r["episode_id"] for r in recs] == [s.episode_id for s in specs]
+    assert [r["success"] for r in recs] == [True] * 3 + [False] * 3 and len(seen) == 6
+    assert all(r["cpu_s"] >= 0 and r["wall_s"] > 0 for r in recs)
+    assert {r["pid"] for r in recs} <= set(stats.worker_pids) and os.getpid() not in {r["pid"] for r in recs}
+    assert {r["preloaded_by"] for r in recs} == {os.getpid()} and PRELOADED["calls"] == 1
+    assert stats.episodes == 6 and stats.episode_s > 0
+    with pytest.raises(DomainError):
+        run_baseline_specs(BackendConfig(workers=1), "twoarm", "nosuch", specs)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers inherit the parent's preload by fork")
+def test_both_arms_recycle_by_the_same_rule_and_inherit_the_preload(twoarm):
+    specs = TwoArmDomain().episodes("b")
+    cfg = BackendConfig(workers=1, recycle=2)
+    kb_stats, peer_stats = RunStats("local", 1), RunStats("local", 1)
+    kb_recs = run_specs(cfg, "twoarm", specs, twoarm, stats=kb_stats)
+    peer = run_baseline_specs(cfg, "twoarm", "peer", specs, stats=peer_stats)
+    assert all(r.success for r in kb_recs)
+    # six episodes, a new worker every two: three processes on each arm
+    assert len(kb_stats.worker_pids) == len(peer_stats.worker_pids) == 3
+    assert len({r["pid"] for r in peer}) == 3
+    assert {r["preloaded_by"] for r in peer} == {os.getpid()} and PRELOADED["calls"] == 2  # once per arm, in the parent
+
+
+def test_recycle_rule():
+    specs = TwoArmDomain().episodes("b")
+
+    def sched(**kw):
+        s = _Scheduler(BackendConfig(**kw), specs, None, None, RunStats("local", 1))
+        return s
+
+    mb = 2**20
+    by_memory = sched()  # default: by resident memory only
+    assert BackendConfig().recycle is None and BackendConfig().recycle_mb == 2048
+    assert not by_memory.recycle(10_000, 100 * mb) and by_memory.recycle(1, 2049 * mb)
+    by_count = sched(recycle=3, recycle_mb=None)
+    assert not by_count.recycle(2, 10**12) and by_count.recycle(3, 0)
+    done = sched(recycle=1)
+    done.queue.clear()
+    assert not done.recycle(5, 10**12)  # nothing left to run: no new worker
+    for bad in ({"recycle": 0}, {"recycle_mb": 0}, {"retries": -1}):
+        with pytest.raises(KintsugiError):
+            BackendConfig(**bad)
