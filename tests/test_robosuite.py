@@ -146,12 +146,65 @@ def test_raw_facts_are_named_integers_of_the_contract(engine):
 
 def test_s0_contract_declares_every_emitted_predicate():
     text = (ROOT / "domains" / "robosuite" / "contract.kb").read_text()
-    arity = {"task_name": 1, "pos": 3, "yaw": 2, "tilt": 2, "heading": 3, "rel": 3, "opening": 1, "hinge": 1, "latch": 1, "wiped": 1, "contact": 1, "radius": 2, "flag": 2}
+    arity = {"task_name": 1, "pos": 3, "yaw": 2, "tilt": 2, "heading": 3, "axis": 5, "rel": 3, "opening": 1, "hinge": 1, "latch": 1, "wiped": 1, "contact": 1, "radius": 2, "flag": 2}
     for name, n in arity.items():
         line = next(l for l in text.splitlines() if l.startswith(f"raw {name}("))
         assert line.split("(", 1)[1].split(")")[0].count(",") == n - 1, name
     for prim, n in S.PRIMITIVES.items():
         assert f"primitive {prim}" in text
+
+
+def test_axis_facts_are_the_columns_of_the_rotation_x1000():
+    facts = O.raw_facts(_obs(cube_yaw=30.0), "lift")
+    assert ("axis", "cube", "x", 866, 500, 0) in facts and ("axis", "cube", "y", -500, 866, 0) in facts
+    assert ("axis", "cube", "z", 0, 0, 1000) in facts
+    # the hand points down (its z axis along -z), its x axis along world x
+    assert ("axis", "hand", "z", 0, 0, -1000) in facts and ("axis", "hand", "x", 1000, 0, 0) in facts
+    assert facts == O.raw_facts(_obs(cube_yaw=30.0), "lift")  # deterministic
+
+
+def test_orient_to_and_level_turn_the_hand_toward_their_targets():
+    obs = _obs(hand=(0.0, 0.0, 1.0))  # hand pointing down, x along world x
+    ctl = S.Controller()
+    ctl.reset()
+    # approach to +x, hand x axis up: a quarter turn about world -y (z goes from -z to +x)
+    a = ctl.action((PrimitiveCall("orient_to", (1000, 0, 0, 0, 0, 1000)),), obs)
+    assert a.shape == (7,) and a[4] < 0 and abs(a[3]) < 1e-9 and abs(a[5]) < 1e-9
+    b = ctl.action((PrimitiveCall("hold", ()),), obs)
+    assert np.allclose(a, b)  # the orientation target is latched
+    ctl.action((PrimitiveCall("rotate_to_yaw", (0, 360)),), obs)
+    assert not ctl.action((PrimitiveCall("hold", ()),), obs)[3:6].any()  # back to pointing down, at the yaw reached
+    # level: a held part's axis 10 degrees off the vertical toward +x is turned back upright (about -y)
+    v = (int(1000 * math.sin(math.radians(10))), 0, int(1000 * math.cos(math.radians(10))))
+    c = ctl.action((PrimitiveCall("level", v + (0, 0, 1000)),), obs)
+    assert c[4] < 0 and abs(c[3]) < 1e-9
+    assert np.allclose(S.min_rotation((1, 0, 0), (0, 1, 0)), (0, 0, math.pi / 2))
+    R = S.hand_frame((0, 1000, 0), (0, 0, -1000))
+    assert np.allclose(R, [[0, -1, 0], [0, 0, 1], [-1, 0, 0]])
+    with pytest.raises(DomainError):
+        S.hand_frame((0, 0, 1000), (0, 0, 500))
+
+
+def test_kb_first_decision_on_tool_hang_is_over_the_frames_grip(engine):
+    # the frame on its side: its own y axis down, its rod (own z axis) along world +y
+    h = math.sqrt(0.5)
+    obs = _obs()
+    for k in ("cube_pos", "cube_quat", "gripper_to_cube_pos"):
+        del obs[k]
+    obs.update({
+        "frame_pos": np.array([-0.1, -0.3, 0.84]), "frame_quat": np.array([-h, 0.0, 0.0, h]),
+        "base_pos": np.array([-0.08, 0.0, 0.806]), "base_quat": np.array([0.0, 0.0, 0.0, 1.0]),
+        "tool_pos": np.array([0.02, -0.19, 0.84]), "tool_quat": np.array(_quat_z(-116.0)),
+        "frame_is_assembled": np.array([0.0]), "tool_on_frame": np.array([0.0]),
+    })
+    facts = O.raw_facts(obs, "tool_hang")
+    assert ("axis", "frame", "z", 0, 1000, 0) in facts and ("axis", "frame", "y", 0, 0, -1000) in facts
+    d = engine.decide(State.of(facts, ()))
+    assert d.status == "action" and d.action == "th_hover"
+    calls = {c.name: c.args for c in d.calls}
+    # the grip is 34 mm from the corner along -z of the frame; the hand 60 mm over it, its x axis toward the tip
+    assert calls["move_to"][:3] == (-100, -300 - 34, 840 + 60)
+    assert calls["orient_to"] == (0, 0, -1000, 0, -1000, 0)
 
 
 def test_entities_are_snake_case_objects_of_the_dict():
