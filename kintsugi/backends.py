@@ -447,8 +447,10 @@ def _run_local(cfg, domain_name, make: Callable, sched: _Scheduler, t0, preloade
     ctx = mp.get_context("fork" if fork else "spawn")
     if fork:
         _preload(domain_name)  # inherited by every worker, of either arm
-        if preloaded is not None:
-            _PRELOADED[preloaded[0]] = preloaded[1]  # children inherit the compiled KB instead of compiling it again
+        if preloaded is not None:  # children inherit the compiled KB (and its clause functions)
+            _PRELOADED[preloaded[0]] = preloaded[1]
+            if preloaded[1].fast is not None:
+                preloaded[1].fast.prepare()
     procs: list[_Proc] = []
     try:
         procs = [_Proc(ctx, make) for _ in range(min(cfg.workers, sched.left))]

@@ -276,6 +276,23 @@ class FastPath:
             got = self._plans[key] = (members, clauses, recursive)
         return got
 
+    def prepare(self) -> int:
+        """Write every clause function now rather than on first use (the same functions):
+        a process about to fork workers calls it so that they inherit them. Returns how many
+        were written."""
+        n = 0
+        if not COMPILE:
+            return n
+        for cls in [*self.clauses.values(), *self.cand_clauses.values()]:
+            for c in cls:
+                if c.fn is _LATER:
+                    try:
+                        c.fn = compile_clause(c._atom, c.plan.order, HELPERS)
+                    except NoCode:
+                        c.fn = None
+                    n += 1
+        return n
+
     def model(self, state) -> "FastModel":
         ev = Evaluation(self, state)
         return FastModel(ev, self.engine.input_preds)

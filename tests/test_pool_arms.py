@@ -132,3 +132,21 @@ def test_recycle_rule():
     for bad in ({"recycle": 0}, {"recycle_mb": 0}, {"retries": -1}):
         with pytest.raises(KintsugiError):
             BackendConfig(**bad)
+
+
+@pytest.mark.parametrize("domain", ["kitchen", "textcraft", "alfworld", "metaworld"])
+def test_clause_functions_written_before_forking_decide_alike(domain):
+    """``FastPath.prepare()`` (what the pool's parent runs before forking) writes every
+    clause function up front: the recorded states decide as with functions written on first use."""
+    from test_fastpath_soundness import recorded
+
+    from kintsugi.engine import Engine
+
+    kb, states = recorded(domain)
+    lazy = Engine.from_file(kb, cache_size=0)
+    eager = Engine.from_file(kb, cache_size=0)
+    assert eager.fast.prepare() > 0 and eager.fast.prepare() == 0
+    for i, s in enumerate(states):
+        a, b = lazy.decide(s, trace=i % 2 == 0), eager.decide(s, trace=i % 2 == 0)
+        assert a.to_dict() == b.to_dict() and a.fields == b.fields, f"{domain} state {i}"
+    assert eager.stats["fast"] == lazy.stats["fast"] == len(states)
