@@ -124,7 +124,7 @@ def cmd_run(args) -> int:
     if done:
         summary["resumed_episodes"] = len(done)
     _print_summary(f"KB policy {kb}", summary)
-    baselines = {}
+    baselines, brecords = {}, {}
     names = list(domain.baselines()) if args.baseline == "all" else ([] if args.baseline in (None, "none") else [args.baseline])
     for name in names:
         if name not in domain.baselines():
@@ -135,14 +135,18 @@ def cmd_run(args) -> int:
         brecs = run_baseline(args.domain, name, specs, progress=not args.no_progress, backend=cfg, stats=bstats)
         bsum = summarize(brecs, wall_s=time.perf_counter() - t1)
         bsum["backend"] = bstats.as_dict()
+        bsum["records"] = f"baseline_{name}.jsonl"
         bsum["kb_over_baseline"] = ratios = _ratios(summary, records, len(new), stats, bsum, brecs)
-        baselines[name] = bsum
+        baselines[name], brecords[name] = bsum, brecs
         _print_summary(f"baseline {name}", bsum)
         if ratios:
             print("  KB/baseline: " + ", ".join(f"{_RATIO_LABELS[k]} {v:.2f}x" for k, v in ratios.items()), file=sys.stderr)
     if baselines:
         summary["baselines"] = baselines
     write_records(out_dir, records, summary)
+    for name, brecs in brecords.items():  # each baseline episode as its policy reported it
+        with open(Path(out_dir) / f"baseline_{name}.jsonl", "w", encoding="utf-8") as f:
+            f.writelines(json.dumps(r, sort_keys=True, default=str) + "\n" for r in brecs)
     log.close(finished=True)
     print(f"records: {out_dir}/episodes.jsonl, failed traces: {out_dir}/failed_traces.jsonl", file=sys.stderr)
     if args.json == "-":

@@ -150,3 +150,17 @@ def test_clause_functions_written_before_forking_decide_alike(domain):
         a, b = lazy.decide(s, trace=i % 2 == 0), eager.decide(s, trace=i % 2 == 0)
         assert a.to_dict() == b.to_dict() and a.fields == b.fields, f"{domain} state {i}"
     assert eager.stats["fast"] == lazy.stats["fast"] == len(states)
+
+
+def test_run_writes_the_baseline_records(tmp_path, capsys):
+    import json
+
+    from kintsugi.cli import main
+
+    out = tmp_path / "out"
+    assert main(["run", "--domain", "textcraft", "--bank", "seed:0-3", "--baseline", "all", "--workers", "2", "--no-progress", "--json", "-", "--out", str(out)]) == 0
+    base = json.loads(capsys.readouterr().out)["baselines"]["recursive_crafter"]
+    rows = [json.loads(l) for l in (out / base["records"]).read_text().splitlines()]
+    assert [r["episode_id"] for r in rows] == [json.loads(l)["episode_id"] for l in (out / "episodes.jsonl").read_text().splitlines()]
+    assert all(r["cpu_s"] >= 0 and r["wall_s"] > 0 for r in rows) and sum(r["success"] for r in rows) == base["solved"]
+    assert base["backend"]["episodes"] == 4 and base["backend"]["workers"] == 2

@@ -113,6 +113,8 @@ def _floats(obs: Sequence[float]) -> list[float]:
     """The observation as Python floats (the same doubles; indexing a NumPy array element by
     element is several times slower than one ``tolist``)."""
     tolist = getattr(obs, "tolist", None)
+    if tolist is not None and getattr(getattr(obs, "dtype", None), "kind", None) == "f":
+        return tolist()  # a float array's elements come out as Python floats (the same doubles)
     return [float(x) for x in (tolist() if tolist is not None else obs)]
 
 
