@@ -187,13 +187,36 @@ def test_threshold_order_makes_large_moves_first():
 
     t = ir.Threshold("near", value=150, lo=5, hi=200)
     vals = threshold_order(t)
-    assert vals[:4] == [163, 175, 113, 77]  # a quarter and half of the way to each bound, upwards first
+    assert vals[:4] == [175, 163, 77, 113]  # half and a quarter of the way to each bound, upwards first
     assert vals[4:10] == [151, 149, 152, 148, 200, 5]  # then the pattern's first steps and the bounds
     assert len(vals) == len(set(vals)) and all(5 <= v <= 200 and v != 150 for v in vals)
-    # after an accepted move down, the moves down come first
-    assert threshold_order(t, -1)[:6] == [113, 77, 163, 175, 149, 148]
+    # after a move down, the moves down come first
+    assert threshold_order(t, -1)[:6] == [77, 113, 175, 163, 149, 148]
     p = ir.Threshold("patience", value=6, lo=2, hi=20)
-    assert threshold_order(p)[:2] == [10, 13]
+    assert threshold_order(p)[:2] == [13, 10]
+
+
+def test_a_rejected_threshold_move_is_bisected_then_demoted():
+    """Rejected half-way up: the quarter-way move up comes next, before every other candidate;
+    once that is rejected too, thresholds are demoted like any rejected kind. An accepted move
+    keeps its direction."""
+    from kintsugi.harness.search.candidates import generate
+
+    kb = load_kb(KITCHEN)
+    ed = small_editor()
+    ed._last_kind, ed._last_move = "threshold", ("sha0|L1.threshold.patience", 1, "L1.threshold.patience")
+    ed._learn("verifier_rejected (focused_failed) (proposal 2):")
+    assert ed._directions == {"L1.threshold.patience": 1} and not ed._penalty
+    cands = generate(kb, [], ed._directions)
+    assert cands[0].rank == -1 and cands[0].diff["key"] == "L1.threshold.patience"
+    assert [c.diff["payload"]["value"] for c in cands if c.rank == -1][:2] == [13, 10]
+    ed._last_kind, ed._last_move = "threshold", ("sha0|L1.threshold.patience", 1, "L1.threshold.patience")
+    ed._learn("verifier_rejected (focused_failed) (proposal 3):")
+    assert ed._directions == {} and ed._penalty == {"threshold": 2}
+    assert all(c.rank >= 0 for c in generate(kb, [], ed._directions))
+    ed._last_kind, ed._last_move = "threshold", ("sha1|L1.threshold.patience", -1, "L1.threshold.patience")
+    ed._learn("accepted (proposal 4).")
+    assert ed._directions == {"L1.threshold.patience": -1} and ed._penalty == {"threshold": 1}
 
 
 def test_thresholds_reached_through_the_dependency_graph():
@@ -215,9 +238,9 @@ def test_thresholds_reached_through_the_dependency_graph():
     assert "default_gain" in reachable_thresholds(kb, ["L3.operator.open_reach"])
     point = FailurePoint("e", "pick", 0, "last", "action", d.rule_key, d.action, tuple(facts), ())
     moves = [c for c in generate(kb, [Site(point, d)]) if c.kind == "threshold" and c.diff["key"] == "L1.threshold.default_gain"]
-    assert moves and moves[0].rank == 1 and moves[0].diff["payload"]["value"] == 33
+    assert moves and moves[0].rank == 1 and moves[0].diff["payload"]["value"] == 55
     ed = small_editor()
     before = [outcome(base, st)]
     assert ed.prescreen(kb, moves[0], [st], before) == [0]
-    moved = Engine(check(kb.replace_entries(tuple(ir.Threshold("default_gain", value=33, lo=1, hi=100) if e.key == "L1.threshold.default_gain" else e for e in kb.entries))))
+    moved = Engine(check(kb.replace_entries(tuple(ir.Threshold("default_gain", value=55, lo=1, hi=100) if e.key == "L1.threshold.default_gain" else e for e in kb.entries))))
     assert outcome(moved, st)[:2] == before[0][:2]  # the action alone did not change

@@ -5,14 +5,17 @@ the other rules whose guards held (``Decision.fired``) and the higher-priority r
 did not fire with the literal that blocked each (``Decision.why_not``). Candidates come in
 ranks (lower first); within a rank, in the order the evidence names them:
 
+-1. a threshold the editor is moving one way (its last move that way was accepted, or was a
+   rejected half-way move: then the quarter-way one), moved further that way;
 0. the literal that blocked a higher rule dropped; a comparison of the rules/predicates at
-   the site inverted; a threshold whose last accepted move went one way, moved further that way;
+   the site inverted;
 1. priority changes between the rule that fired and the rules that also held; guard literals
    added to the rule that fired (predicates of the KB whose argument types unify with the
    rule's variables); thresholds the failing decisions read, directly (the entries at the
    site) or through the dependency graph (predicates, targets, fields, the operator taken and
-   its skill; :func:`reachable_thresholds`), moved: a quarter and half of the way to each
+   its skill; :func:`reachable_thresholds`), moved: half and a quarter of the way to each
    bound, +-1, +-2, the bounds, then the rest of the pattern (thresholds round-robin);
+   comparisons of the derived predicates those decisions depend on through that graph inverted;
 2. the other guard literals of blocked rules dropped; every other threshold moved;
 3. a monitor added: an integer field or predicate against a threshold (unused thresholds
    first), recovering through an existing rule; a monitor whose trigger holds at an
@@ -184,6 +187,9 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     # fields their rules use, the operator of the action taken and its skill (nearest first)
     ops = [f"L3.operator.{s.decision.action.split('(')[0]}" for s in sites if s.decision.action]
     reached = [n for n in reachable_thresholds(kb, [e.key for e in mentioned] + ops) if n not in hot_thresholds]
+    # derived predicates the failing decisions depend on without naming them (e.g. a predicate
+    # under a negated literal of a blocked rule's guard), nearest first
+    deeper = [e for _d, e in reachable(kb, [e.key for e in mentioned] + ops) if e.key not in mentioned_keys and isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field")]
     directions = directions or {}
     # a threshold whose last accepted move went one way continues that way first (pattern search)
     going = [n for n in thresholds if thresholds[n].key in directions]
@@ -202,8 +208,11 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     for e in mentioned:
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field"):
             out += _pred_cmp_inversions(e)
-    out += _interleaved_moves([thresholds[n] for n in going], 0, directions)
+    out += _interleaved_moves([thresholds[n] for n in going], -1, directions)
     out += _interleaved_moves([thresholds[n] for n in hot_thresholds + reached if n not in going], 1, directions)
+
+    for e in deeper:
+        out += _pred_cmp_inversions(e, 1)
 
     # rank 1: priorities between the winner and the rules that also held
     for s in sites:
@@ -217,7 +226,7 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
             out.append(Candidate(2, "guard_drop", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + r.guard[i + 1 :]), f"drop {l.dsl()} from {r.name}")))
     out += _interleaved_moves([t for n, t in thresholds.items() if n not in hot_thresholds and n not in reached and n not in going], 2, directions)
     for e in kb.entries:  # comparisons of the other derived predicates
-        if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field") and e.key not in mentioned_keys:
+        if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field") and e.key not in mentioned_keys and e not in deeper:
             out += _pred_cmp_inversions(e, 2)
 
     # rank 3: monitors
@@ -266,13 +275,13 @@ def _var_counts(lits, head=None) -> dict[str, int]:
 
 
 def threshold_order(t: ir.Threshold, direction: int = 0) -> list[int]:
-    """Values to try for a threshold, large moves first: a quarter and a half of the way to
-    each bound (upwards first, or in ``direction`` first), then the pattern search's first
-    steps (+-1, +-2), the bounds, then the rest of the pattern. A threshold's effect is often
-    a plateau (a monitor's patience, a controller's gain), which +-1 steps do not leave
-    within a round budget."""
-    up = [t.value + -(-(t.hi - t.value) // 4), t.value + -(-(t.hi - t.value) // 2)]
-    down = [t.value - -(-(t.value - t.lo) // 4), t.value - -(-(t.value - t.lo) // 2)]
+    """Values to try for a threshold, large moves first: half and then a quarter of the way to
+    each bound (upwards first, or in ``direction`` first; after a rejected half-way move the
+    editor tries the quarter, a bisection), then the pattern search's first steps (+-1, +-2),
+    the bounds, then the rest of the pattern. A threshold's effect is often a plateau (a
+    monitor's patience, a controller's gain) that +-1 steps do not leave within a round budget."""
+    up = [t.value + -(-(t.hi - t.value) // 2), t.value + -(-(t.hi - t.value) // 4)]
+    down = [t.value - -(-(t.value - t.lo) // 2), t.value - -(-(t.value - t.lo) // 4)]
     pat = pattern_values(t)
     if direction < 0:
         first = down + up
@@ -309,30 +318,39 @@ _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _USERS = (ir.Rule, ir.Monitor, ir.Recovery, ir.Task, ir.Threshold)
 
 
-def reachable_thresholds(kb: ir.KB, keys: list[str]) -> list[str]:
-    """Thresholds read by the entries ``keys`` or, transitively, by the predicates, targets,
-    fields, operators and skills they name; breadth first (nearest first), then KB order."""
-    thresholds = [e.name for e in kb.by_kind("threshold")]
+def reachable(kb: ir.KB, keys: list[str]) -> list[tuple[int, object]]:
+    """(depth, entry) for the entries ``keys`` (depth 0) and, transitively, the predicates,
+    targets, fields, operators and skills their text names, breadth first."""
     defs: dict[str, list] = {}
     for e in kb.entries:
         if not isinstance(e, _USERS):
             defs.setdefault(e.name, []).append(e)
-    seen_keys: set[str] = set()
+    seen: set[str] = set()
+    out: list[tuple[int, object]] = []
     frontier = [kb.get(k) for k in keys if kb.get(k) is not None]
-    found: list[str] = []
+    depth = 0
     while frontier:
         nxt = []
-        level: set[str] = set()
         for e in frontier:
-            if e.key in seen_keys:
+            if e.key in seen:
                 continue
-            seen_keys.add(e.key)
-            tokens = set(_IDENT.findall(e.dsl()))
-            level |= tokens
-            for tok in sorted(tokens):
-                nxt += [d for d in defs.get(tok, ()) if d.key not in seen_keys]
-        found += [n for n in thresholds if n in level and n not in found]
+            seen.add(e.key)
+            out.append((depth, e))
+            for tok in sorted(set(_IDENT.findall(e.dsl()))):
+                nxt += [d for d in defs.get(tok, ()) if d.key not in seen]
         frontier = nxt
+        depth += 1
+    return out
+
+
+def reachable_thresholds(kb: ir.KB, keys: list[str]) -> list[str]:
+    """Thresholds read by the entries ``keys`` or, transitively, by the predicates, targets,
+    fields, operators and skills they name; nearest first, then KB order."""
+    thresholds = [e.name for e in kb.by_kind("threshold")]
+    found: list[str] = []
+    for _d, e in reachable(kb, keys):
+        tokens = set(_IDENT.findall(e.dsl()))
+        found += [n for n in thresholds if n in tokens and n not in found]
     return found
 
 

@@ -66,8 +66,10 @@ class SearchEditor(Editor):
         self._last_kind: str | None = None
         #: the threshold move last proposed (key, +1/-1) and, for each threshold whose last accepted
         #: move is known, its direction (the editor's own proposals only)
-        self._last_move: tuple[str, int] | None = None
+        self._last_move: tuple[str, int, str] | None = None
         self._directions: dict[str, int] = {}
+        #: (KB sha|threshold key, direction) whose rejected move was followed by a smaller one
+        self._bisected: set[tuple[str, int]] = set()
         #: (KB sha, evidence digest) -> sites, their states and decisions, candidates (last round's only)
         self._generated: dict = {}
 
@@ -95,23 +97,34 @@ class SearchEditor(Editor):
             pass
 
     # ---------------------------------------------------------------- one round
+    def _learn(self, feedback: str) -> None:
+        """The gate's decision on the last proposal: an acceptance halves the demotions (and a
+        threshold moved that way keeps going); a rejection demotes the kind, except that a
+        rejected threshold move is first followed by the smaller move the same way."""
+        if self._last_kind is not None:
+            if feedback.startswith("accepted"):
+                self._penalty = {k: v // 2 for k, v in self._penalty.items() if v // 2}
+                if self._last_move is not None:
+                    self._directions[self._last_move[2]] = self._last_move[1]
+            elif self._last_move is not None and self._last_move[:2] not in self._bisected:
+                # a rejected threshold move: once per threshold, direction and KB, try the
+                # smaller move that way (bisection) before demoting thresholds
+                self._bisected.add(self._last_move[:2])
+                self._directions[self._last_move[2]] = self._last_move[1]
+            else:
+                self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + PENALTY
+                if self._last_move is not None:
+                    self._directions.pop(self._last_move[2], None)  # that way no longer gains: back to both ways
+            self._last_kind = None
+            self._last_move = None
+
     def propose(self, rnd: Round) -> dict | None:
         t0 = time.perf_counter()
         kb = kb_from_text(self._read(rnd, rnd.sandbox.kb_path), "kb/active.kb")
         points_path = rnd.sandbox.root / "summaries" / FILE_NAME
         points = read_points(self._read(rnd, points_path)) if points_path.exists() else []
         self._log_access(rnd)
-        if self._last_kind is not None:
-            if rnd.feedback.startswith("accepted"):
-                self._penalty = {k: v // 2 for k, v in self._penalty.items() if v // 2}
-                if self._last_move is not None:
-                    self._directions[self._last_move[0]] = self._last_move[1]
-            else:
-                self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + PENALTY
-                if self._last_move is not None and self._directions.get(self._last_move[0]) == self._last_move[1]:
-                    del self._directions[self._last_move[0]]  # that way no longer gains: back to both ways
-            self._last_kind = None
-            self._last_move = None
+        self._learn(rnd.feedback)
         row = {"round": rnd.number, "points": len(points), "generated": 0, "screened": 0, "no_change": 0, "apply_failed": 0, "already_tried": 0}
         self.stats.append(row)
         if not points:
@@ -168,7 +181,7 @@ class SearchEditor(Editor):
         self._last_kind = c.kind
         if c.kind == "threshold":
             t = kb.get(c.diff["key"])
-            self._last_move = (t.key, 1 if c.diff["payload"]["value"] > t.value else -1)
+            self._last_move = (f"{sha}|{t.key}", 1 if c.diff["payload"]["value"] > t.value else -1, t.key)
         self._tried.add((sha, c.digest()))
         diff = dict(c.diff)
         diff["evidence"] = sorted({sites[i].point.episode_id for i in changed})[:8]
