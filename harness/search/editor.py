@@ -137,8 +137,8 @@ class SearchEditor(Editor):
         sites, states, before, n_fail, cands = self._generated[gkey]
         row["generated"] = len(cands)
         passing: list[tuple[int, int, int, Candidate, list[int]]] = []
-        screened: dict[str, int] = {}
-        passed: dict[str, int] = {}
+        screened: dict = {}
+        passed: dict = {}
         # first pass: at most kind_screen candidates of each kind; when none of them passes,
         # further passes allow 4x and 16x as many of each kind (up to max_screen in all)
         for limit in (self.kind_screen, 4 * self.kind_screen, 16 * self.kind_screen):
@@ -150,13 +150,17 @@ class SearchEditor(Editor):
                     if limit == self.kind_screen:
                         row["already_tried"] += 1
                     continue
-                if passed.get(c.kind, 0) >= self.quota or screened.get(c.kind, 0) >= limit:
+                # thresholds: a quota and a screening limit per threshold (2 values each in the
+                # first pass), so the score compares the moves of every threshold reached
+                qk = (c.kind, c.diff["key"]) if c.kind == "threshold" else c.kind
+                lim = 2 * (limit // self.kind_screen) if c.kind == "threshold" else limit
+                if passed.get(qk, 0) >= self.quota or screened.get(qk, 0) >= lim:
                     continue
                 if key in self._screen_cache:
                     changed, acted = self._screen_cache[key]
                 else:
                     row["screened"] += 1
-                    screened[c.kind] = screened.get(c.kind, 0) + 1
+                    screened[qk] = screened.get(qk, 0) + 1
                     changed, acted = self._screen(kb, c, states, before, n_fail)
                     self._screen_cache[key] = (changed, acted)
                 if changed is None:
@@ -166,7 +170,7 @@ class SearchEditor(Editor):
                     row["no_change"] += 1
                     self._tried.add(key)
                 else:
-                    passed[c.kind] = passed.get(c.kind, 0) + 1
+                    passed[qk] = passed.get(qk, 0) + 1
                     episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
                     # a decision that made progress is harmed when its action changes (not only its arguments)
                     harmed = sum(1 for i in acted if sites[i].point.reason == "progress")
