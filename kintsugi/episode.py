@@ -147,7 +147,8 @@ def run_episode(
             env_s += time.perf_counter() - t
             rec.steps += 1
             rec.invalid_actions += int(result.invalid)
-            entry.update(rule=decision.rule_key, action=decision.action, calls=[c.render() for c in decision.calls], feedback=result.feedback, invalid=bool(result.invalid))
+            # the calls are rendered only for a reported episode (_with_observations)
+            entry.update(rule=decision.rule_key, action=decision.action, calls=decision.calls, feedback=result.feedback, invalid=bool(result.invalid))
             prev = decision.fields
             obs = result.observation
             if result.success:
@@ -179,9 +180,11 @@ def run_episode(
 
 def _with_observations(steps: list[tuple[State, dict]], seen: list) -> list[tuple[State, dict]]:
     """Each step's entry with the text of the observation it decided from (reports, `kintsugi
-    trace`), right after its status, when the observation has a text."""
+    trace`), right after its status, when the observation has a text; its skill calls rendered."""
     out = []
     for (state, entry), obs in zip(steps, seen):
+        if "calls" in entry:
+            entry["calls"] = [c.render() for c in entry["calls"]]
         text = obs.text
         if text:
             head = {"step": entry["step"], "status": entry["status"], "observation": text}

@@ -164,3 +164,19 @@ def test_run_writes_the_baseline_records(tmp_path, capsys):
     assert [r["episode_id"] for r in rows] == [json.loads(l)["episode_id"] for l in (out / "episodes.jsonl").read_text().splitlines()]
     assert all(r["cpu_s"] >= 0 and r["wall_s"] > 0 for r in rows) and sum(r["success"] for r in rows) == base["solved"]
     assert base["backend"]["episodes"] == 4 and base["backend"]["workers"] == 2
+
+
+def test_a_reported_episode_logs_its_calls_rendered(twoarm):
+    """Step entries keep the decision's skill calls and render them only for an episode that
+    is reported (failed, or save_traces="all"): the log shows the same text as before."""
+    from kintsugi.engine import Engine, State
+    from kintsugi.runner import run_episode
+
+    domain = TwoArmDomain()
+    spec = domain.episodes("b")[0]
+    engine = Engine.from_file(twoarm)
+    rec = run_episode(engine, domain, spec, save_traces="all")
+    want = [c.render() for c in engine.decide(State.of((("at", "a"),)), trace=False).calls]
+    assert rec.success and len(rec.steps_log) == 2 and want
+    assert all(s["calls"] == want and all(type(c) is str for c in s["calls"]) for s in rec.steps_log)
+    assert run_episode(engine, domain, spec).steps_log == []  # a solved episode keeps no log
