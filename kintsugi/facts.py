@@ -114,15 +114,30 @@ _ORDER: dict[tuple, str | None] = {}
 
 def _canonical(facts: Iterable[tuple]) -> tuple[tuple, ...]:
     """Frozen, deduplicated (the first of equal facts is kept) and sorted by ``_fact_order``."""
+    order = _ORDER
+    if len(order) > 100_000:
+        order.clear()
+    if type(facts) is tuple:
+        # already canonical (an adapter may emit its facts in this order): plain facts whose
+        # keys strictly increase are distinct and sorted, so the tuple is its own result
+        last = ""
+        for f in facts:
+            if not _plain(f):
+                break
+            k = order.get(f, order)
+            if k is order:
+                k = order[f] = _fact_order_text(f)
+            if k is None or k <= last:  # every key is longer than ""
+                break
+            last = k
+        else:
+            return facts
     seen: dict = {}
     for f in facts:
         if _plain(f):
             seen.setdefault(f, True)
         else:
             seen.setdefault(_freeze(f), False)
-    order = _ORDER
-    if len(order) > 100_000:
-        order.clear()
     keyed = []
     for f, plain in seen.items():
         if plain:

@@ -180,3 +180,44 @@ def test_a_reported_episode_logs_its_calls_rendered(twoarm):
     assert rec.success and len(rec.steps_log) == 2 and want
     assert all(s["calls"] == want and all(type(c) is str for c in s["calls"]) for s in rec.steps_log)
     assert run_episode(engine, domain, spec).steps_log == []  # a solved episode keeps no log
+
+
+def test_state_of_returns_an_already_canonical_tuple_as_it_is():
+    """MetaWorld's facts come in the order of a State, which State.of then keeps without
+    sorting; any other order, a duplicate or a non-plain fact still goes through the sort."""
+    import random
+
+    from kintsugi.domains.metaworld import observation as O
+    from kintsugi.engine import State
+
+    rng = random.Random(3)
+    for _ in range(50):
+        facts = O.facts_of([rng.uniform(-1, 1) for _ in range(O.OBS_DIM)], "reach_v3")
+        s = State.of(facts)
+        assert s.facts is facts and s.facts == State.of(list(reversed(facts))).facts
+    shuffled = (("p", 2), ("p", 1))
+    assert State.of(shuffled).facts == (("p", 1), ("p", 2))
+    assert State.of((("p", 1), ("p", 1))).facts == (("p", 1),)
+    assert State.of((("p", 1), ("p", True))).facts == (("p", 1),)  # equal facts: the first is kept
+    assert State.of((("p", True), ("p", 1))).facts == (("p", True),)
+
+
+def test_state_of_a_tuple_matches_its_definition():
+    """The already-canonical shortcut against the definition (tests/test_state_canonical.py),
+    on tuples of random facts, sorted or not."""
+    import random
+
+    from test_state_canonical import reference
+
+    from kintsugi.engine import State
+
+    rng = random.Random(11)
+    values = [0, 1, -3, "a", "b", "a\x00b", "", "10", True, ("f", 1), ["g", 2], "f"]
+    for _ in range(3000):
+        facts = [tuple([rng.choice(["p", "q"])] + [rng.choice(values) for _ in range(rng.randint(0, 2))]) for _ in range(rng.randint(0, 6))]
+        if rng.random() < 0.5:
+            facts = list(reference(facts, ()).facts)  # sorted and distinct
+        want = reference(facts, facts[:2])
+        got = State.of(tuple(facts), tuple(facts[:2]))
+        assert got == want
+        assert [[type(x) for x in f] for f in got.facts + got.prev] == [[type(x) for x in f] for f in want.facts + want.prev]

@@ -89,9 +89,11 @@ def facts_of(v: list[float], task: str, q: Quantization = DEFAULT_Q) -> tuple[tu
     if plan is None:
         plan = _PLANS[q] = _plan(q)
     floor = math.floor  # quantize(), inlined: same arithmetic
-    facts = [("task_name", task)]
+    # in the order of a State (kintsugi.facts): opening, pos, quat, task_name, each by its
+    # text arguments (the plan's order); a state is then made from them without sorting
+    facts = [("opening", quantize(v[OPENING] * 100.0, q.open_pct))]
     facts += [(pred, part, axis, int(floor(v[i] * 1000.0 / step + 0.5)) * step + 0) for pred, part, axis, i, step in plan]
-    facts.append(("opening", quantize(v[OPENING] * 100.0, q.open_pct)))
+    facts.append(("task_name", task))
     return tuple(facts)
 
 
@@ -106,7 +108,7 @@ def _plan(q: Quantization) -> list[tuple]:
         out += [("pos", part, axis, i + k, step) for k, axis in enumerate(AXES)]
     for part, i in QUAT_SLICES.items():
         out += [("quat", part, comp, i + k, q.quat_milli) for k, comp in enumerate(QCOMP)]
-    return out
+    return sorted(out, key=lambda e: e[:3])  # by predicate, part, axis: the order of a State
 
 
 def _floats(obs: Sequence[float]) -> list[float]:
