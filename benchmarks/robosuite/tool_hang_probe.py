@@ -14,14 +14,14 @@ tool) is the part the KB does not have yet:
   while the hole's centre follows ``SWING`` in the hook's plane;
 * slide the hole along the arm toward the frame's corner, open, back out.
 
-Where it stands: an earlier version of this sequence with unrounded (float) targets made
-the environment's success signal true on training seed 0 at about step 600, past the
-500-step horizon (``--steps`` lets the episode run on), and stalled in the swing on seeds
-1-3. Through the adapter's integer-millimetre primitives (this script) the swing stalls
-on seed 0 too, 35 degrees in: the hole's lower inner edge rests on the arm end's lower
-edge about 3 mm above the path (``--verbose`` prints the hole's place in the hook's
-plane). The ``SWING`` path needs to keep the end side of the hole clear of that edge,
-and the whole sequence needs to fit in the horizon. Usage::
+Where it stands (training seeds): the environment's success signal turns true on seeds
+0, 1, 2, 3 and 5 at steps 585, 608, 581, 677 and 571, past the 500-step horizon
+(``--steps`` lets the episode run on; robosuite's ``ignore_done`` is set); seed 4 does
+not finish in 750 steps. The ``SWING`` path was found by a search over the hole's centre
+in the hook's plane that keeps the hole's ring clear of the hook arm and its tab (0.6 mm
+margin) from the start over the tab to a threaded pose; an earlier hand-made path
+stalled 35 degrees in. Faster settings (gain 8 for the frame's insertion, shorter waits)
+broke every seed: fitting both stages in 500 steps is still open. Usage::
 
     MUJOCO_GL=egl python benchmarks/robosuite/tool_hang_probe.py --seed 0 --steps 700
 
@@ -38,7 +38,7 @@ import numpy as np
 
 #: hook-plane path of the hole's centre during the swing: (angle deg, s mm along the hook
 #: from its free end, h mm up from its axis)
-SWING = ((0, -3.8, 8.0), (35, -6.0, -0.5), (60, -11.5, 1.0), (90, -14.0, 0.5))
+SWING = ((0, -4.0, 8.0), (5, -4.5, 7.0), (15, -5.0, 6.0), (20, -5.5, 5.0), (25, -6.0, 4.0), (55, -6.0, 4.0), (60, -7.0, 3.5), (65, -9.0, 3.0), (70, -10.5, 2.5), (75, -12.0, 2.0), (90, -12.0, 2.0))
 #: offsets in the parts' own axes, mm (as in tool_hang.kb's part_off rows)
 FRAME_GRIP = (0, 0, -34)
 FRAME_TIP = (0, 0, -221)
