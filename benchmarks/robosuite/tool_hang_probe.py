@@ -20,8 +20,12 @@ Where it stands (training seeds): the environment's success signal turns true on
 not finish in 750 steps. The ``SWING`` path was found by a search over the hole's centre
 in the hook's plane that keeps the hole's ring clear of the hook arm and its tab (0.6 mm
 margin) from the start over the tab to a threaded pose; an earlier hand-made path
-stalled 35 degrees in. Faster settings (gain 8 for the frame's insertion, shorter waits)
-broke every seed: fitting both stages in 500 steps is still open. Usage::
+stalled 35 degrees in. Time: the frame stage takes about 210 steps, the swing 150-210
+(it advances 5 degrees only once the hole is within 2.5 mm of the path and the hand
+within 0.06 rad). Tried for speed, not kept: gain 8 for the frame's insertion broke every
+seed (jams); shorter waits with gain 15 / 10 for the carry and the lowering over the tab
+gave 552 and 613 steps on seeds 0 and 1; 10-degree swing steps where the path stands
+still broke seeds 1 and 2. Fitting both stages in 500 steps is still open. Usage::
 
     MUJOCO_GL=egl python benchmarks/robosuite/tool_hang_probe.py --seed 0 --steps 700
 
