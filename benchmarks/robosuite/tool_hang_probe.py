@@ -14,18 +14,19 @@ tool) is the part the KB does not have yet:
   while the hole's centre follows ``SWING`` in the hook's plane;
 * slide the hole along the arm toward the frame's corner, open, back out.
 
-Where it stands (training seeds): the environment's success signal turns true on seeds
-0, 1, 2, 3 and 5 at steps 585, 608, 581, 677 and 571, past the 500-step horizon
-(``--steps`` lets the episode run on; robosuite's ``ignore_done`` is set); seed 4 does
-not finish in 750 steps. The ``SWING`` path was found by a search over the hole's centre
-in the hook's plane that keeps the hole's ring clear of the hook arm and its tab (0.6 mm
-margin) from the start over the tab to a threaded pose; an earlier hand-made path
-stalled 35 degrees in. Time: the frame stage takes about 210 steps, the swing 150-210
-(it advances 5 degrees only once the hole is within 2.5 mm of the path and the hand
-within 0.06 rad). Tried for speed, not kept: gain 8 for the frame's insertion broke every
-seed (jams); shorter waits with gain 15 / 10 for the carry and the lowering over the tab
-gave 552 and 613 steps on seeds 0 and 1; 10-degree swing steps where the path stands
-still broke seeds 1 and 2. Fitting both stages in 500 steps is still open. Usage::
+Where it stands (training seeds): with ``SETTINGS`` (the speed pass: higher gains,
+shorter waits, the hand turning to point down while it backs off the frame, looser swing
+tolerances) the environment's success signal turns true on seeds 0, 1, 2, 3, 4, 5 at
+steps 448, 469, 454, 432, 503, 429 (``--slow``, the earlier settings: 585, 608, 581,
+677, none in 750, 571); past the 500-step horizon the episode runs on (``--steps``;
+robosuite's ``ignore_done`` is set). Per stage (seed 0): the frame stood in the mount
+and let go by step 190, the tool grasped by 245, over the tab by 319, the swing 94
+steps (90-155 over the seeds), slide, release and clear about 30. The ``SWING`` path was
+found by a search over the hole's centre in the hook's plane that keeps the hole's ring
+clear of the hook arm and its tab (0.6 mm margin) from the start over the tab to a
+threaded pose. Tried, not kept: gain 8 for the frame's insertion broke every seed
+(jams); gain 7 was no faster; 7.5-degree swing steps or 5 mm / 0.12 rad swing
+tolerances were slower or stalled seed 1. Usage::
 
     MUJOCO_GL=egl python benchmarks/robosuite/tool_hang_probe.py --seed 0 --steps 700
 
@@ -52,6 +53,21 @@ MOUNT_TOP = (0, 45, 155)
 MOUNT_FLOOR = (0, 45, 5)
 
 
+#: speed settings (gains, waits, thresholds); ``--set key=value`` overrides one. hg/dg: gains
+#: over / down to the frame's grip; cw: steps closing on it; lz: hand height at which the
+#: turn starts; tg/ag/ig: gains of the turn, the aim over the mount and the insertion; lw:
+#: steps opening; bk: mm from the back-off point at which the move over the tool starts;
+#: bo: once the hand is bo mm back from the mount, it turns to point down (0: off); og:
+#: gain over the tool; ow: steps closing on it; ltz: hand height ending the tool's lift;
+#: cg/tabg: gains of the carry and the lowering over the tab; sg: swing gain; st: swing
+#: step, degrees; stol/rtol: the hole within stol mm of the path and the hand within rtol
+#: rad before the next step; slg/sld: slide gain and how far along the arm (mm, negative:
+#: toward the corner); rw: steps opening on the tool
+SETTINGS = dict(hg=15, dg=15, cw=6, lz=950, tg=15, ag=15, ig=5, lw=8, bk=40, bo=60, og=15, ow=6, ltz=1050, cg=15, tabg=8, sg=15, st=5.0, stol=3.5, rtol=0.09, slg=10, sld=-20, rw=6)
+#: the settings before the speed pass (570-680 steps on training seeds 0-3, 5)
+SLOW = dict(hg=10, dg=15, cw=10, lz=980, tg=10, ag=10, ig=5, lw=15, bk=15, bo=0, og=10, ow=10, ltz=1080, cg=10, tabg=5, sg=10, st=5.0, stol=2.5, rtol=0.06, slg=6, sld=-25, rw=12)
+
+
 def swing_point(phi: float) -> tuple[float, float]:
     for (p0, s0, h0), (p1, s1, h1) in zip(SWING, SWING[1:]):
         if phi <= p1:
@@ -60,7 +76,9 @@ def swing_point(phi: float) -> tuple[float, float]:
     return SWING[-1][1], SWING[-1][2]
 
 
-def run(seed: int, steps: int, verbose: bool = False) -> int | None:
+def run(seed: int, steps: int, verbose: bool = False, settings: dict | None = None) -> int | None:
+    K = dict(SETTINGS, **(settings or {}))
+    marks = {}
     from kintsugi.domain import EpisodeSpec, PrimitiveCall as C
     from kintsugi.domains.robosuite.env import RoboSuiteEnv
     from kintsugi.domains.robosuite.skills import quat_matrix
@@ -112,29 +130,29 @@ def run(seed: int, steps: int, verbose: bool = False) -> int | None:
         tx = R("tool")[:, 0]
         last = stage
         if stage == "hover":
-            calls = [move(grip + (0, 0, 60), 10), orient((0, 0, -1), down_x), C("grip", (-100,))]
+            calls = [move(grip + (0, 0, 60), K['hg']), orient((0, 0, -1), down_x), C("grip", (-100,))]
             if np.linalg.norm(hand - grip - (0, 0, 60)) < 8 and rot_err((0, 0, -1), down_x) < 0.05:
                 stage = "descend"
         elif stage == "descend":
-            calls = [move(grip - (0, 0, 2), 15), orient((0, 0, -1), down_x), C("grip", (-100,))]
+            calls = [move(grip - (0, 0, 2), K['dg']), orient((0, 0, -1), down_x), C("grip", (-100,))]
             if np.linalg.norm(hand - grip + (0, 0, 2)) < 4:
                 stage, wait = "close", 0
         elif stage == "close":
             calls = [move(grip, 15), C("grip", (100,))]
             wait += 1
-            stage = "lift" if wait > 10 else stage
+            stage = "lift" if wait > K['cw'] else stage
         elif stage == "lift":
             calls = [move((grip[0], grip[1], 1000), 10), C("grip", (100,))]
-            stage = "turn" if hand[2] > 980 else stage
+            stage = "turn" if hand[2] > K['lz'] else stage
         elif stage == "turn":
             target = pt("base", (0, -100, 344))
-            calls = [move(target, 10), orient(*upright), C("grip", (100,))]
+            calls = [move(target, K['tg']), orient(*upright), C("grip", (100,))]
             if fz[2] > 0.998 and np.linalg.norm(hand - target) < 10:
                 stage = "aim"
         elif stage in ("aim", "insert"):
             goal = mount0 + (0, 0, 25) if stage == "aim" else pt("base", MOUNT_FLOOR) + (0, 0, 1)
             level = C("level", ints(fz * 1000) + (0, 0, 1000))
-            calls = [move(goal + hand - tip, 10 if stage == "aim" else 5), level, C("grip", (100,))]
+            calls = [move(goal + hand - tip, K['ag'] if stage == "aim" else K['ig']), level, C("grip", (100,))]
             if stage == "aim" and np.linalg.norm((tip - goal)[:2]) < 1.5 and abs(tip[2] - goal[2]) < 8:
                 stage = "insert"
             elif stage == "insert" and tip[2] < pt("base", MOUNT_FLOOR)[2] + 19:
@@ -142,14 +160,16 @@ def run(seed: int, steps: int, verbose: bool = False) -> int | None:
         elif stage == "let_go":
             calls = [C("hold", ()), C("grip", (-100,))]
             wait += 1
-            stage = "back" if wait > 15 else stage
+            stage = "back" if wait > K['lw'] else stage
         elif stage == "back":
             target = (mount0[0], mount0[1] - 120, hand[2])
             calls = [move(target, 10), C("grip", (-100,))]
-            stage = "over_tool" if np.linalg.norm(hand - target) < 15 else stage
+            if K['bo'] and mount0[1] - hand[1] > K['bo']:
+                calls.insert(1, orient((0, 0, -1), tx))
+            stage = "over_tool" if np.linalg.norm(hand - target) < K['bk'] else stage
         elif stage in ("over_tool", "down_tool"):
             above = 80 if stage == "over_tool" else 0
-            calls = [move(P("tool") + (0, 0, above), 10 if above else 15), orient((0, 0, -1), tx), C("grip", (-100,))]
+            calls = [move(P("tool") + (0, 0, above), K['og'] if above else 15), orient((0, 0, -1), tx), C("grip", (-100,))]
             if stage == "over_tool" and np.linalg.norm(hand - P("tool") - (0, 0, 80)) < 8 and rot_err((0, 0, -1), tx) < 0.05:
                 stage = "down_tool"
             elif stage == "down_tool" and np.linalg.norm(hand - P("tool")) < 4:
@@ -157,13 +177,13 @@ def run(seed: int, steps: int, verbose: bool = False) -> int | None:
         elif stage == "close_tool":
             calls = [move(P("tool"), 15), C("grip", (100,))]
             wait += 1
-            stage = "lift_tool" if wait > 10 else stage
+            stage = "lift_tool" if wait > K['ow'] else stage
         elif stage == "lift_tool":
             calls = [move((P("tool")[0], P("tool")[1], 1100), 10), C("grip", (100,))]
-            stage = "carry" if hand[2] > 1080 else stage
+            stage = "carry" if hand[2] > K['ltz'] else stage
         elif stage in ("carry", "onto_tab"):
             goal = end - 3.8 * u + (0, 0, 40 if stage == "carry" else 8)
-            calls = [move(goal + hand - hole, 10 if stage == "carry" else 5), orient((0, 0, -1), w), C("grip", (100,))]
+            calls = [move(goal + hand - hole, K['cg'] if stage == "carry" else K['tabg']), orient((0, 0, -1), w), C("grip", (100,))]
             if stage == "carry" and np.linalg.norm(hole - goal) < 3 and float(tx @ w) > 0.998:
                 stage = "onto_tab"
             elif stage == "onto_tab" and np.linalg.norm(hole - goal) < 2.5:
@@ -172,20 +192,20 @@ def run(seed: int, steps: int, verbose: bool = False) -> int | None:
             s, h = swing_point(phi)
             n = math.sin(math.radians(phi)) * u + math.cos(math.radians(phi)) * np.array((0.0, 0.0, 1.0))
             goal = end + s * u + (0, 0, h)
-            calls = [move(goal + hand - hole, 10), orient(-n, w), C("grip", (100,))]
-            if np.linalg.norm(hole - goal) < 2.5 and rot_err(-n, w) < 0.06:
+            calls = [move(goal + hand - hole, K['sg']), orient(-n, w), C("grip", (100,))]
+            if np.linalg.norm(hole - goal) < K['stol'] and rot_err(-n, w) < K['rtol']:
                 if phi >= 90:
                     stage = "slide"
-                phi = min(90.0, phi + 5.0)
+                phi = min(90.0, phi + K['st'])
         elif stage == "slide":
             goal = end - 35 * u + (0, 0, 0.5)
-            calls = [move(goal + hand - hole, 6), orient(-u, w), C("grip", (100,))]
-            if float((hole - end) @ u) < -25:
+            calls = [move(goal + hand - hole, K['slg']), orient(-u, w), C("grip", (100,))]
+            if float((hole - end) @ u) < K['sld']:
                 stage, wait = "release", 0
         elif stage == "release":
             calls = [C("hold", ()), C("grip", (-100,))]
             wait += 1
-            stage = "clear" if wait > 12 else stage
+            stage = "clear" if wait > K['rw'] else stage
         else:  # clear: back out along the approach
             calls = [move(hand + 60 * u, 10), C("grip", (-100,))]
         result = env.execute(tuple(calls))
@@ -193,11 +213,13 @@ def run(seed: int, steps: int, verbose: bool = False) -> int | None:
             rel = hole - end
             print(f"step {t:4d}: {stage} angle {phi:.0f} hole s {float(rel @ u):.1f} h {rel[2]:.1f} across {float(rel @ w):.1f}")
         if stage != last:
-            print(f"step {t:4d}: {last} -> {stage}")
+            marks[stage] = t
+            if verbose:
+                print(f"step {t:4d}: {last} -> {stage}")
         if result.success and success_at is None:
             success_at = t + 1
-            print(f"step {success_at:4d}: success (_check_success)")
             break
+    print(f"seed {seed}: stage starts " + " ".join(f"{k}:{v}" for k, v in marks.items()), flush=True)
     return success_at
 
 
@@ -207,8 +229,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", type=int, default=700)
     ap.add_argument("--verbose", action="store_true", help="print the hole's place in the hook's plane during the swing")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one of SETTINGS")
+    ap.add_argument("--slow", action="store_true", help="start from the settings before the speed pass")
     args = ap.parse_args()
-    at = run(args.seed, args.steps, args.verbose)
+    settings = dict(SLOW) if args.slow else {}
+    for kv in args.set:
+        k, _, v = kv.partition("=")
+        if k not in SETTINGS:
+            ap.error(f"unknown setting {k!r} (known: {', '.join(SETTINGS)})")
+        settings[k] = float(v)
+    at = run(args.seed, args.steps, args.verbose, settings)
     print(f"seed {args.seed}: " + (f"success at step {at}" if at else f"no success in {args.steps} steps"))
 
 
