@@ -62,10 +62,11 @@ MOUNT_FLOOR = (0, 45, 5)
 #: cg/tabg: gains of the carry and the lowering over the tab; sg: swing gain; st: swing
 #: step, degrees; stol/rtol: the hole within stol mm of the path and the hand within rtol
 #: rad before the next step; slg/sld: slide gain and how far along the arm (mm, negative:
-#: toward the corner); rw: steps opening on the tool
-SETTINGS = dict(hg=15, dg=15, cw=6, lz=950, tg=15, ag=15, ig=5, lw=8, bk=40, bo=60, og=15, ow=6, ltz=1050, cg=15, tabg=8, sg=15, st=5.0, stol=3.5, rtol=0.09, slg=10, sld=-20, rw=6)
+#: toward the corner); rw: steps opening on the tool; swmax: advance the swing after at
+#: most swmax steps whatever the hole's place (0: off; 6 and 9 were tried and fail)
+SETTINGS = dict(hg=15, dg=15, cw=6, lz=950, tg=15, ag=15, ig=5, lw=8, bk=40, bo=60, og=15, ow=6, ltz=1050, cg=15, tabg=8, sg=15, st=5.0, stol=3.5, rtol=0.09, slg=10, sld=-20, rw=6, swmax=0)
 #: the settings before the speed pass (570-680 steps on training seeds 0-3, 5)
-SLOW = dict(hg=10, dg=15, cw=10, lz=980, tg=10, ag=10, ig=5, lw=15, bk=15, bo=0, og=10, ow=10, ltz=1080, cg=10, tabg=5, sg=10, st=5.0, stol=2.5, rtol=0.06, slg=6, sld=-25, rw=12)
+SLOW = dict(hg=10, dg=15, cw=10, lz=980, tg=10, ag=10, ig=5, lw=15, bk=15, bo=0, og=10, ow=10, ltz=1080, cg=10, tabg=5, sg=10, st=5.0, stol=2.5, rtol=0.06, slg=6, sld=-25, rw=12, swmax=0)
 
 
 def swing_point(phi: float) -> tuple[float, float]:
@@ -187,16 +188,17 @@ def run(seed: int, steps: int, verbose: bool = False, settings: dict | None = No
             if stage == "carry" and np.linalg.norm(hole - goal) < 3 and float(tx @ w) > 0.998:
                 stage = "onto_tab"
             elif stage == "onto_tab" and np.linalg.norm(hole - goal) < 2.5:
-                stage, phi = "swing", 0.0
+                stage, phi, wait = "swing", 0.0, 0
         elif stage == "swing":
             s, h = swing_point(phi)
             n = math.sin(math.radians(phi)) * u + math.cos(math.radians(phi)) * np.array((0.0, 0.0, 1.0))
             goal = end + s * u + (0, 0, h)
             calls = [move(goal + hand - hole, K['sg']), orient(-n, w), C("grip", (100,))]
-            if np.linalg.norm(hole - goal) < K['stol'] and rot_err(-n, w) < K['rtol']:
+            wait += 1
+            if (np.linalg.norm(hole - goal) < K['stol'] and rot_err(-n, w) < K['rtol']) or (K['swmax'] and wait >= K['swmax']):
                 if phi >= 90:
                     stage = "slide"
-                phi = min(90.0, phi + K['st'])
+                phi, wait = min(90.0, phi + K['st']), 0
         elif stage == "slide":
             goal = end - 35 * u + (0, 0, 0.5)
             calls = [move(goal + hand - hole, K['slg']), orient(-u, w), C("grip", (100,))]
