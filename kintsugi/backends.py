@@ -147,7 +147,13 @@ class EpisodeWorker:
         self.budgets = budgets
         #: further keyword arguments of run_episode (save_states, save_traces, ...)
         self.episode_kw = dict(episode_kw or {})
-        self.engine = engine if engine is not None else self._build()
+        if engine is None:  # not inherited from a parent that forked (a Ray actor, a spawned
+            # worker): the same start as a forked worker gets, before any episode's clock
+            _preload(domain_name)
+            engine = self._build()
+            if engine.fast is not None:
+                engine.fast.prepare()
+        self.engine = engine
 
     def _build(self):
         from .engine import Engine

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import gc
 import json
+import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -58,6 +59,28 @@ class EpisodeRecord:
 #: so memory stays within this factor of the last refresh. 0 leaves the collector alone.
 GC_REFRESH_GROWTH = 1.5
 _resident_at_refresh = [0]
+#: the parent's resident memory when it last forked. A forked worker's own resident memory
+#: starts far below it and rises as the worker first touches the pages it shares with its
+#: parent (its KB, its imports): that is not growth, so a worker measures growth from the
+#: larger of the two (else its first refresh is a full collection of everything it
+#: inherited, about 0.1-0.2 s, triggered by no garbage at all)
+_resident_at_fork = [0]
+
+
+def _before_fork() -> None:
+    if GC_REFRESH_GROWTH > 0:
+        try:
+            _resident_at_fork[0] = statm_bytes(1)
+        except (OSError, ValueError, IndexError):
+            _resident_at_fork[0] = 0
+
+
+def _after_fork_in_child() -> None:
+    _resident_at_refresh[0] = max(_resident_at_refresh[0], _resident_at_fork[0])
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(before=_before_fork, after_in_child=_after_fork_in_child)
 
 
 def _resident() -> int:

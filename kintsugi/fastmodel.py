@@ -136,8 +136,41 @@ class FastModel(Model):
             out.append(f)
         return out
 
+    def _key(self, sym: clingo.Symbol) -> Any:
+        got = _KEYS.get(sym)
+        if got is None:
+            if len(_KEYS) > SYMBOLS_SIZE:
+                _KEYS.clear()
+            if sym.type != clingo.SymbolType.Function or not sym.positive:
+                got = _KEYS[sym] = False
+            else:
+                args = tuple([from_symbol(a) for a in self.args(sym)])
+                got = _KEYS[sym] = ((sym.name, len(args)), args)
+        return got
+
     def holds(self, sym: clingo.Symbol) -> bool:
-        if sym.type != clingo.SymbolType.Function or not sym.positive:
-            return False
-        args = tuple(from_symbol(a) for a in sym.arguments)
-        return args in self.ev.rel((sym.name, len(args))).tuples
+        got = self._key(sym)
+        return got is not False and got[1] in self.ev.rel(got[0]).tuples
+
+    def is_input(self, sym: clingo.Symbol) -> bool:
+        # as Model.is_input (``sym.name in inputs and holds``); a negative or non-function
+        # symbol never holds, so it is never an input either
+        got = self._key(sym)
+        return got is not False and got[0][0] in self.inputs and got[1] in self.ev.rel(got[0]).tuples
+
+    def args(self, sym: clingo.Symbol) -> tuple[clingo.Symbol, ...]:
+        """``sym.arguments``, kept for every model (a symbol's arguments never change; each
+        access through the C API builds new objects, and proofs repeat symbols from step to step)."""
+        a = _ARGS.get(sym)
+        if a is None:
+            if len(_ARGS) > SYMBOLS_SIZE:
+                _ARGS.clear()
+            a = _ARGS[sym] = tuple(sym.arguments)
+        return a
+
+
+#: per process, for every model: a symbol's arguments, and the relation key and argument
+#: values :meth:`FastModel.holds` looks it up by (False: not a positive function); pure
+#: functions of the symbol (proofs of reported episodes read the same symbols step after step)
+_ARGS: dict = {}
+_KEYS: dict = {}
