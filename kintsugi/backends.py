@@ -147,8 +147,7 @@ class EpisodeWorker:
         self.budgets = budgets
         #: further keyword arguments of run_episode (save_states, save_traces, ...)
         self.episode_kw = dict(episode_kw or {})
-        if engine is None:  # not inherited from a parent that forked (a Ray actor, a spawned
-            # worker): the same start as a forked worker gets, before any episode's clock
+        if engine is None:  # not inherited from a forking parent (a Ray actor, a spawned worker): the same start
             _preload(domain_name)
             engine = self._build()
             if engine.fast is not None:
@@ -354,8 +353,6 @@ def run_baseline_specs(
 # ------------------------------------------------------------------ local process pool
 
 _PRELOADED: dict[str, Any] = {}
-
-
 _PARENT_ENDS: set = set()  # the parent's ends of every worker pipe (a forked worker closes them)
 
 
