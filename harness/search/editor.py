@@ -6,14 +6,18 @@ logs both reads. It never reads an earlier KB version, the ledger or any file ou
 run directory. It re-decides the failure points with the current KB (``Engine.decide``
 with why-not), generates candidates (:mod:`.candidates`), and pre-screens them in order:
 a candidate is applied (pure, type-checked) and the failure states are decided again
-with it; a candidate that changes the action at no failure point is skipped without a
+with it; a candidate that changes the decision at no failure point (status, action, the
+primitive calls with their arguments, the fields carried over) is skipped without a
 rollout. Of the candidates that pass (at most ``quota`` of each kind, screening at most
-``kind_screen`` of each kind; when none passes, 4x and then 16x as many of each kind, at most
-``max_screen`` in all), the one of the lowest rank with the best score is proposed:
-failed episodes whose decision it changes, minus earlier decisions that made progress
-(``progress`` points) which it changes too (ties: evidence order); the gate decides. Each rejection
-by the gate demotes that kind of edit by two ranks; an accepted edit halves the demotions. Screen
-results are cached per KB version, so a rejected proposal makes the next round cheap.
+``kind_screen`` of each kind, and for threshold moves ``quota`` and two screened values per
+threshold; when none passes, 4x and then 16x as many, at most ``max_screen`` in all), the one
+of the lowest rank with the best score is proposed: failed episodes whose decision it changes,
+minus earlier decisions that made progress (``progress`` points) whose action it changes too
+(ties: evidence order); the gate decides. Each rejection by the gate demotes that kind of edit
+by two ranks, except a rejected threshold move, which is first followed by the smaller move the
+same way (bisection, once per threshold, direction and KB); an accepted edit halves the
+demotions, and an accepted threshold move is continued the same way first. Screen results are
+cached per KB version, so a rejected proposal makes the next round cheap.
 
 Deterministic for a given seed: the seed only permutes candidates of equal rank and kind.
 """
