@@ -1,4 +1,5 @@
-"""Copies of the kitchen example KB for tests that edit a KB on disk.
+"""Copies of the kitchen example KB for tests that edit a KB on disk, and the one-rule KB
+that tests with a stub domain (one place, one ``go`` command) load.
 
 The KB spans two folders (``kb/examples/kitchen*.kb`` includes the domain's S0 contract
 ``domains/kitchen/contract.kb`` by a relative path), so a copy keeps the repository layout.
@@ -20,3 +21,16 @@ def copy_kitchen_kb(folder: Path) -> Path:
         (folder / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / rel, folder / rel)
     return folder / KITCHEN_KB_FILES[0]
+
+
+def one_place_kb(name: str) -> str:
+    """The text of a KB named ``name``: one raw fact ``at(place)``, one ``go`` operator over a
+    ``command`` primitive, and one rule that goes wherever the agent is."""
+    return f"""kb {name}.
+type place.
+raw at(place) "where the agent is".
+primitive command(str).
+skill GO(P: place) = command("go {{P}}").
+operator go(P: place) pre at(P) skill GO(P).
+rule Go priority 1 when at(P) do go(P).
+"""

@@ -21,14 +21,9 @@ from kintsugi.budgets import Budgets
 from kintsugi.domain import Domain, EpisodeSpec, Observation, StepResult
 from kintsugi.runner import run_bank, summarize
 
-FAULTY_KB = """kb faulty.
-type place.
-raw at(place) "where the agent is".
-primitive command(str).
-skill GO(P: place) = command("go {P}").
-operator go(P: place) pre at(P) skill GO(P).
-rule Go priority 1 when at(P) do go(P).
-"""
+from kb_copies import one_place_kb
+
+FAULTY_KB = one_place_kb("faulty")
 
 
 class FaultyEnv:

@@ -16,14 +16,9 @@ from kintsugi.backends import BackendConfig, RunStats, _Scheduler, run_baseline_
 from kintsugi.domain import Domain, EpisodeSpec, Observation, StepResult
 from kintsugi.errors import DomainError, KintsugiError
 
-KB = """kb twoarm.
-type place.
-raw at(place) "where the agent is".
-primitive command(str).
-skill GO(P: place) = command("go {P}").
-operator go(P: place) pre at(P) skill GO(P).
-rule Go priority 1 when at(P) do go(P).
-"""
+from kb_copies import one_place_kb
+
+KB = one_place_kb("twoarm")
 
 #: set by preload() in the process that calls it (forked workers inherit the value)
 PRELOADED = {"pid": None, "calls": 0}
