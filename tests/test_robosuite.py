@@ -338,3 +338,56 @@ def test_pick_grasp_yaw_takes_the_turn_window_and_a_free_finger_line(engine):
     placed = {"Cereal": ((0.0, 0.40, 0.857), 0.0), "Bread": ((0.20, -0.40, 0.845), 0.0)}
     assert _turn(engine, "pick_place", Can=((0.15, -0.15, 0.86), 0.0), Milk=((0.0, -0.40, 0.885), 0.0), **placed) == (0, 360)
     assert _turn(engine, "pick_place", Can=((0.15, -0.15, 0.86), 0.0), Milk=((0.15, -0.10, 0.885), 0.0), **placed) == (90, 360)
+
+
+def _mat_quat(m: np.ndarray) -> list[float]:
+    """robosuite (x, y, z, w) quaternion of a rotation matrix (m's trace > -1 here)."""
+    w = math.sqrt(max(0.0, 1.0 + m[0, 0] + m[1, 1] + m[2, 2])) / 2.0
+    return [(m[2, 1] - m[1, 2]) / (4 * w), (m[0, 2] - m[2, 0]) / (4 * w), (m[1, 0] - m[0, 1]) / (4 * w), w]
+
+
+def _swing_state(phi_deg: float, hole_shift_mm: float):
+    """ToolHang mid-swing: the frame upright in the mount (its hook along world -x, so the hook's
+    across-vector w is -y), the tool's handle along w, the hand turned phi_deg about w, the tool's
+    hole at the swing table's row 3 point (s -5.0 mm from the arm's end, h 6 mm up) plus a shift
+    along the hook; the previous step at row 3 with every earlier stage done."""
+    corner = np.array([-80.0, 45.0, 1030.0])
+    hook_end = corner + np.array([-91.0, 0.0, 0.0])
+    hole = hook_end + np.array([5.0 + hole_shift_mm, 0.0, 6.0])  # s = -5 mm along u = -x
+    tool = hole - np.array([0.0, 94.0, 0.0])  # the hole is 94 mm along the tool's -x = +y
+    p = math.radians(phi_deg)
+    down = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # x = w, z down
+    ry = np.array([[math.cos(-p), 0.0, math.sin(-p)], [0.0, 1.0, 0.0], [-math.sin(-p), 0.0, math.cos(-p)]])
+    obs = _obs(hand=tuple(tool / 1000.0))
+    for k in ("cube_pos", "cube_quat", "gripper_to_cube_pos"):
+        del obs[k]
+    obs.update({
+        "robot0_eef_quat": np.array(_mat_quat(ry @ down)),
+        "frame_pos": corner / 1000.0, "frame_quat": np.array([0.0, 0.0, 0.0, 1.0]),
+        "base_pos": np.array([-0.08, 0.0, 0.806]), "base_quat": np.array([0.0, 0.0, 0.0, 1.0]),
+        "tool_pos": tool / 1000.0, "tool_quat": np.array(_quat_z(-90.0)),
+        "frame_is_assembled": np.array([1.0]), "tool_on_frame": np.array([0.0]),
+    })
+    frame_done = ("over", "down", "grasped", "up", "turned", "aimed", "inserted", "released", "away", "backed")
+    tool_done = ("over", "down", "grasped", "up", "carried", "tabbed")
+    prev = [("th_did", "th_" + s) for s in frame_done] + [("tl_did", "tl_" + s) for s in tool_done] + [("tl_phi", 3), ("did", "tl_swing")]
+    return State.of(O.raw_facts(obs, "tool_hang"), prev)
+
+
+def test_kb_tool_hang_swing_advances_a_row_only_on_the_path(engine):
+    # on row 3's point (15 degrees), the hand at 15 degrees: the next row (20 degrees)
+    # trace=False: with the proof, the engine raises 'no support found' for this action (every
+    # operator whose precondition names part_pt twice; domains/robosuite/README.md, ToolHang)
+    d = engine.decide(_swing_state(15.0, 0.0), trace=False)
+    assert d.status == "action" and d.action == "tl_swing"
+    assert ("tl_phi", 4) in d.fields
+    calls = {c.name: c.args for c in d.calls}
+    assert calls["orient_to"] == (342, 0, -940, 0, -1000, 0)  # -(sin 20 * u + cos 20 * z), x along w
+    # 6 mm off along the hook: the swing stays on row 3 and pulls the hole back to its point
+    d = engine.decide(_swing_state(15.0, 6.0), trace=False)
+    assert d.action == "tl_swing" and ("tl_phi", 3) in d.fields
+    calls = {c.name: c.args for c in d.calls}
+    assert calls["orient_to"] == (259, 0, -966, 0, -1000, 0)
+    # the hole is 6 mm past row 3's point toward the corner (+x): the hand is sent 6 mm back along -x
+    hand_x = round(-80 - 91 + 5 + 6)
+    assert calls["move_to"][0] == hand_x - 6
