@@ -5,7 +5,7 @@ with the same primitives the KB has (``move_to``, ``orient_to``, ``level``, ``gr
 executed by :class:`kintsugi.domains.robosuite.env.RoboSuiteEnv`), reading only the
 observation dict, to find out which sequence of poses hangs the tool. Stage 1 is what
 ``kb/robosuite/tool_hang.kb`` does (the frame stood in the stand's mount); stage 2 (the
-tool) is the part the KB does not have yet:
+tool), ported to the KB's ``hang_tool`` schema in 040dcd6 after this probe's speed pass:
 
 * grasp the tool at its centre from above, lift it;
 * carry it flat with its handle across the hook, the hole over the hook's tab;
