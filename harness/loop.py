@@ -40,6 +40,11 @@ class RoundLog:
     focus_after: int | None
     total: int | None
     message: str = ""
+    #: episodes of the focus bank ``focus_after`` counts: ``total`` for a complete measurement,
+    #: fewer when the gate stopped the candidate's rollout early (``focus_after`` is then a
+    #: partial count, not the candidate's measurement)
+    focus_episodes: int | None = None
+    stopped_early: bool = False
 
 
 @dataclass
@@ -161,10 +166,13 @@ def evolve(
             print(f"round {k}: unparseable proposal: apply_failed: {str(e)[:200]}", file=out)
             continue
         g = gate(box.kb_path, diff, verifier, ledger, name=name, run_id=run_id)
-        after = g.verdict.focus_after.solved if g.verdict and g.verdict.focus_after else None
-        log = RoundLog(k, diff.op, diff.key, g.decision, g.reason, before.solved, after, before.total, g.message)
+        fa = g.verdict.focus_after if g.verdict else None
+        after = fa.solved if fa else None
+        ran = fa.total if fa else None
+        partial = ran is not None and ran < before.total
+        log = RoundLog(k, diff.op, diff.key, g.decision, g.reason, before.solved, after, before.total, g.message, ran, partial)
         result.rounds.append(log)
-        shown = f"{before.solved}/{before.total} -> {after}/{before.total}" if after is not None else f"{before.solved}/{before.total}"
+        shown = _focus_shown(before, fa, getattr(verifier, "health", None))
         print(f"round {k}: {diff.op} {diff.key}: {g.decision}{' (' + g.reason + ')' if g.reason else ''}; focus {shown}", file=out)
         if g.decision == "kept":
             accepted += 1
@@ -197,6 +205,18 @@ def evolve(
         err.result = result  # type: ignore[attr-defined]
         raise err
     return result
+
+
+def _focus_shown(before, after, health: str | None) -> str:
+    """The round's focus figures: ``10/30 -> 12/30`` for a complete measurement; for a
+    rollout the gate stopped early (:class:`.search.rollout.LocalVerifier`) the episodes it ran
+    and the bound that stopped it, not the partial count as if it were the measurement."""
+    if after is None:
+        return f"{before.solved}/{before.total}"
+    if after.total >= before.total:
+        return f"{before.solved}/{before.total} -> {after.solved}/{after.total}"
+    bound = "cannot reach" if health else "cannot exceed"
+    return f"{before.solved}/{before.total} -> stopped after {after.total} of {before.total} episodes ({after.solved} solved): {bound} {before.solved}/{before.total}"
 
 
 def _reason_lines(message: str, limit: int = 3) -> list[str]:

@@ -121,3 +121,41 @@ def test_local_verifier_decides_like_the_gate():
         if l.accepted:
             assert (l.focus_after.solved, l.protect_after.solved) == (r.focus_after.solved, r.protect_after.solved)
     assert loc.stopped_early and all(n < total for _b, n, total in loc.stopped_early)
+
+
+def test_a_candidate_stopped_early_is_not_shown_as_measured(tmp_path):
+    """The in-process gate stops a worse candidate's focus rollout early: the round's line
+    names the episodes it ran and the bound, not the partial count over the whole bank, and
+    rounds.jsonl and the ledger record the same partial measurement."""
+    import io
+    import re
+
+    from kintsugi.harness.editors import ReplayEditor
+    from kintsugi.harness.loop import evolve
+    from kintsugi.harness.search.rollout import LocalVerifier
+
+    bad = _with(load_kb(KITCHEN), "L4.rule.DepositAtGoal", priority=45)
+    start = tmp_path / "bad.kb"
+    start.write_text(format_kb(bad), encoding="utf-8")
+    worse = {"op": "modify_priority", "layer": "L4", "key": "L4.rule.TransportToGoal", "path": "priority", "payload": {"priority": 1}}
+    (tmp_path / "p.jsonl").write_text(json.dumps(worse) + "\n", encoding="utf-8")
+    focus, protect = Bank("kitchen", "seed:0-9"), Bank("kitchen", "seed:10-15")
+    v = LocalVerifier("kitchen", focus, protect, smoke=1)
+    out = io.StringIO()
+    evolve("kitchen", start, ReplayEditor(tmp_path / "p.jsonl"), focus=focus.name, protect=protect.name, run_dir=tmp_path / "run",
+           rounds=1, smoke=1, banks=(focus, protect), verifier=v, out=out)
+    assert v.stopped_early and v.stopped_early[0][0] == focus.name
+    _bank, ran, total = v.stopped_early[0]
+    assert ran < total == 10
+    line = next(l for l in out.getvalue().splitlines() if l.startswith("round 1:"))
+    m = re.search(r"focus (\d+)/10 -> stopped after (\d+) of 10 episodes \((\d+) solved\): cannot exceed (\d+)/10$", line)
+    assert m, line
+    before, solved = int(m[1]), int(m[3])
+    assert int(m[2]) == ran and int(m[4]) == before and solved + (total - ran) <= before
+    assert f"-> {solved}/10" not in line
+    row = json.loads((tmp_path / "run/rounds.jsonl").read_text().splitlines()[0])
+    assert row["reason"] == "focused_failed" and row["stopped_early"] is True
+    assert (row["focus_before"], row["focus_after"], row["focus_episodes"], row["total"]) == (before, solved, ran, 10)
+    (p,) = Ledger(tmp_path / "run/ledger.sqlite").proposals()
+    assert p["decision"] == "verifier_rejected" and p["metrics_after"]["focus"]["total"] == ran
+    assert p["metrics_after"]["focus"]["solved"] == solved and f"stopped after {ran} of 10 episodes" in p["message"]
