@@ -376,15 +376,13 @@ def _swing_state(phi_deg: float, hole_shift_mm: float):
 
 def test_kb_tool_hang_swing_advances_a_row_only_on_the_path(engine):
     # on row 3's point (15 degrees), the hand at 15 degrees: the next row (20 degrees)
-    # trace=False: with the proof, the engine raises 'no support found' for this action (every
-    # operator whose precondition names part_pt twice; domains/robosuite/README.md, ToolHang)
-    d = engine.decide(_swing_state(15.0, 0.0), trace=False)
-    assert d.status == "action" and d.action == "tl_swing"
+    d = engine.decide(_swing_state(15.0, 0.0), trace=True)  # with its proof
+    assert d.status == "action" and d.action == "tl_swing" and d.trace is not None
     assert ("tl_phi", 4) in d.fields
     calls = {c.name: c.args for c in d.calls}
     assert calls["orient_to"] == (342, 0, -940, 0, -1000, 0)  # -(sin 20 * u + cos 20 * z), x along w
     # 6 mm off along the hook: the swing stays on row 3 and pulls the hole back to its point
-    d = engine.decide(_swing_state(15.0, 6.0), trace=False)
+    d = engine.decide(_swing_state(15.0, 6.0), trace=True)
     assert d.action == "tl_swing" and ("tl_phi", 3) in d.fields
     calls = {c.name: c.args for c in d.calls}
     assert calls["orient_to"] == (259, 0, -966, 0, -1000, 0)
