@@ -2,8 +2,10 @@
 
 ``compile_clause(clause) -> fn(ev) -> {head tuple, ...}`` writes one function per
 compiled clause: the body's positive atoms become nested loops over the relations
-(``ev.rel(key)``, indexed on the arguments bound at that point), variables are Python
-locals, every other literal is a test that skips to the next binding. The literal order
+(``ev.rel(key)``, indexed on the arguments bound at that point; an atom with every argument
+bound is a membership test, not a loop), variables are Python locals, every other literal is
+a test that skips to the next binding. A clause nesting more than ``MAX_NESTING`` blocks
+(CPython compiles at most 20) raises :class:`NoCode`. The literal order
 is the one :class:`kintsugi.fastpath.Plan` chose, and the values and the arithmetic are
 the same (``_arith``, ``_cmp``), so the function yields exactly the plan's head tuples.
 Clauses with literals it does not write (aggregates, negation with ``_``, patterns
@@ -22,6 +24,10 @@ class NoCode(Exception):
     pass
 
 
+#: the deepest indentation written (the function body is 1, each loop one more): CPython
+#: refuses more than 20 nested blocks, so a clause deeper than this keeps the interpreted plan
+MAX_NESTING = 18
+
 #: first element of the key of a relation's delta (the tuples new in the last fixpoint round)
 DELTA = "\u0394"
 
@@ -34,6 +40,7 @@ class _Writer:
     def __init__(self, helpers: dict[str, Any]) -> None:
         self.lines: list[str] = []
         self.depth = 1
+        self.max_depth = 1
         self.consts: list[Any] = []
         self.h = helpers
         self.n = 0
@@ -45,6 +52,7 @@ class _Writer:
 
     def emit(self, text: str) -> None:
         self.lines.append("    " * self.depth + text)
+        self.max_depth = max(self.max_depth, self.depth)
 
     def tmp(self) -> str:
         self.n += 1
@@ -192,6 +200,11 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
                     w.pattern(args[2], f"{row}[2]", bound)
                     continue
                 ground = [i for i, a in enumerate(args) if not ir.has_anonymous(a) and {v.name for v in ir.term_vars(a)} <= bound]
+                if len(ground) == len(args):  # every argument bound: a membership test, no loop to nest
+                    tup = w.values([w.expr(a, bound) for a in args])
+                    rows = w.rel_part(key, "tuples")
+                    w.emit(f"if {tup} not in {rows}: continue")
+                    continue
                 if ground:
                     vals = w.values([w.expr(args[i], bound) for i in ground])
                     idx = w.rel_part(key, f"index({tuple(ground)!r})")
@@ -280,7 +293,13 @@ def compile_clause(head: ir.Atom, body_order: list[ir.Literal], helpers: dict[st
     scope["K"] = w.consts
     scope["ONCE"] = (0,)
     scope["NOIDX"] = {}  # never written: a relation without indexes yet
-    exec(compile(src, f"<clause {head.pred}>", "exec"), scope)  # noqa: S102 - generated from the checked KB
+    if w.max_depth > MAX_NESTING:
+        raise NoCode(f"{w.max_depth} nested blocks")  # CPython compiles at most 20: the interpreted plan
+    try:
+        code = compile(src, f"<clause {head.pred}>", "exec")
+    except (SyntaxError, RecursionError, MemoryError) as e:  # pragma: no cover - the depth check comes first
+        raise NoCode(f"generated code does not compile: {e}") from None
+    exec(code, scope)  # noqa: S102 - generated from the checked KB
     fn = scope["clause"]
     fn.source = src
     return fn
