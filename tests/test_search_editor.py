@@ -1,7 +1,9 @@
 """The search editor: determinism, no peeking (logged file access), and the pre-screen."""
 
+import io
 import json
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -35,7 +37,7 @@ def mutated(tmp_path: Path, drop_key: str = "L4.rule.OpenHere") -> Path:
 
 
 def run(tmp_path, start, editor, name="run", rounds=1, **kw):
-    return evolve("kitchen", start, editor, focus=FOCUS, protect=PROTECT, run_dir=tmp_path / name, rounds=rounds, smoke=1, out=open("/dev/null", "w"), **kw)
+    return evolve("kitchen", start, editor, focus=FOCUS, protect=PROTECT, run_dir=tmp_path / name, rounds=rounds, smoke=1, out=io.StringIO(), **kw)
 
 
 def test_make_editor_search_spec():
@@ -49,12 +51,22 @@ def test_make_editor_search_spec():
 
 
 OPENED: list[str] = []
-WATCH = {"on": False}
+#: the thread whose file opens are recorded (the editor's, while it proposes), else None
+WATCH: dict = {"thread": None, "installed": False}
 
 
 def _hook(event, args):
-    if WATCH["on"] and event == "open" and args and isinstance(args[0], (str, Path)):
+    # an audit hook stays for the rest of the process: it records only the watched thread's
+    # opens (not a watchdog's or a library's background thread) and does nothing otherwise
+    if event == "open" and WATCH["thread"] is not None and WATCH["thread"] == threading.get_ident() and args and isinstance(args[0], (str, Path)):
         OPENED.append(str(args[0]))
+
+
+def _install_hook():
+    """Audit hooks cannot be removed: install this one once per process."""
+    if not WATCH["installed"]:
+        sys.addaudithook(_hook)
+        WATCH["installed"] = True
 
 
 def small_editor(seed=0):
@@ -65,11 +77,11 @@ def watched(ed):
     real = ed.propose
 
     def propose(rnd):
-        WATCH["on"] = True
+        WATCH["thread"] = threading.get_ident()
         try:
             return real(rnd)
         finally:
-            WATCH["on"] = False
+            WATCH["thread"] = None
 
     ed.propose = propose
     return ed
@@ -80,7 +92,7 @@ def runs(tmp_path_factory):
     """Two runs of the same seed on the same faulty KB, the file opens of the first watched."""
     tmp = tmp_path_factory.mktemp("search")
     start = mutated(tmp)
-    sys.addaudithook(_hook)
+    _install_hook()
     a = watched(small_editor())
     run(tmp, start, a, "a")
     b = small_editor()
