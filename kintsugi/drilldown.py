@@ -18,7 +18,7 @@ import clingo
 from . import ir
 from .engine import Decision, Engine, State, fact_to_asp
 from .errors import StateError
-from .matching import Model, evaluate, unify
+from .matching import Model, evaluate, unify, unify_seed
 from .proof import ProofNode, Prover
 from .whynot import Part, parts_of, walk
 
@@ -153,7 +153,7 @@ class Drill:
                 sym = evaluate(p, {})
                 if sym is None:
                     continue
-                r = unify(t, sym, seed)
+                r = unify_seed(t, sym, seed)
                 if r is None:
                     return Why(f"{where}: head {cl.head.dsl()} does not match {pattern.dsl()}", key, False)
                 seed = r

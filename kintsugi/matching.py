@@ -170,6 +170,27 @@ def _solve_for(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
     return None
 
 
+def unify_seed(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
+    """Bindings a clause head's argument gives before its body is joined, or None when it cannot match.
+
+    Like :func:`unify`, except that an arithmetic subterm it cannot solve for one variable
+    (``k_args(EX + S * UX / 10000 - PX)``: several unbound variables, or ``/``) binds nothing
+    instead of failing: the body's join binds its variables and the head is then checked
+    as a whole, so the seed only prunes."""
+    if isinstance(t, ir.Func):
+        if s.type != clingo.SymbolType.Function or s.name != t.name or len(s.arguments) != len(t.args):
+            return None
+        for a, b in zip(t.args, s.arguments):
+            sub = unify_seed(a, b, sub)  # type: ignore[assignment]
+            if sub is None:
+                return None
+        return sub
+    if isinstance(t, (ir.BinOp, ir.Neg)) and evaluate(t, sub) is None:
+        solved = unify(t, s, sub)
+        return sub if solved is None else solved
+    return unify(t, s, sub)
+
+
 def unify_args(args: tuple[ir.Term, ...], syms, sub: Sub) -> Sub | None:
     for a, s in zip(args, syms):
         sub = unify(a, s, sub)  # type: ignore[assignment]

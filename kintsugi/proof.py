@@ -17,7 +17,7 @@ import clingo
 
 from . import ir
 from .compiler import CClause
-from .matching import JOIN_LIMIT, Model, Sub, aggregate, blocking_literal, const_symbol, evaluate, ground_atom, join, unify, unify_args
+from .matching import JOIN_LIMIT, Model, Sub, aggregate, blocking_literal, const_symbol, evaluate, ground_atom, join, unify, unify_args, unify_seed
 
 
 @dataclass(frozen=True)
@@ -124,7 +124,7 @@ class Prover:
         out: list[Sub] = []
         for t, s in zip(clause.head.args, self.model.args(sym)):
             if isinstance(t, (ir.Var, ir.Func)) or const_symbol(t) is not None:
-                r = _seed(t, s, seed)
+                r = unify_seed(t, s, seed)
                 if r is None:
                     self._solutions[key] = out
                     return out
@@ -182,27 +182,6 @@ class Prover:
                 if found is not None:
                     return ProofNode(str(sym), clause.key, "derived", tuple(found[0]), str(clause.span) if clause.span.line else ""), sub
         return None
-
-
-def _seed(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
-    """Bindings a head argument gives before the body is joined, or None when it cannot match.
-
-    Like :func:`unify`, except that an arithmetic subterm it cannot solve for one variable
-    (``k_args(EX + S * UX / 10000 - PX)``: several unbound variables, or ``/``) binds nothing
-    instead of failing: the body's join binds its variables and the head is then checked
-    as a whole, so the seed only prunes."""
-    if isinstance(t, ir.Func):
-        if s.type != clingo.SymbolType.Function or s.name != t.name or len(s.arguments) != len(t.args):
-            return None
-        for a, b in zip(t.args, s.arguments):
-            sub = _seed(a, b, sub)  # type: ignore[assignment]
-            if sub is None:
-                return None
-        return sub
-    if isinstance(t, (ir.BinOp, ir.Neg)) and evaluate(t, sub) is None:
-        solved = unify(t, s, sub)
-        return sub if solved is None else solved
-    return unify(t, s, sub)
 
 
 def index_clauses(clauses: list[CClause]) -> dict[tuple[str, int], list[CClause]]:

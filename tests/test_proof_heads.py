@@ -49,3 +49,23 @@ def test_fast_and_fresh_solve_proofs_agree():
     a, b = fast.decide(state, trace=True), fresh.decide(state, trace=True)
     assert fast.stats["fast"] == 1 and fresh.stats["fast"] == 0
     assert a.trace == b.trace and a.to_dict() == b.to_dict()
+
+
+def test_drill_down_does_not_reject_a_clause_whose_head_arithmetic_it_cannot_solve():
+    from kintsugi.drilldown import explain_atom
+
+    eng = Engine(kb_from_text(TINY, "tiny.kb"), cache_size=0)
+    state = State.of([("spot", "hook", 10, 3), ("spot", "hole", 4, 1), ("shift", 5)])
+
+    def texts(why):
+        yield why.text
+        for k in why.children:
+            yield from texts(k)
+
+    # pt(hook, 99, 6): the head pt(P, X + S, Y * 2) can give 99 (X + S has two unbound
+    # variables, so it binds nothing), and Y * 2 = 6 binds Y = 3; the clause is explained
+    why = explain_atom(eng, state, "pt(hook, 99, 6)")
+    shown = list(texts(why))
+    assert not why.holds
+    assert not any("does not match" in t for t in shown), shown
+    assert any("clause 1" in t for t in shown), shown
