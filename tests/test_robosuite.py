@@ -291,6 +291,43 @@ def test_seeded_reset_is_deterministic(lift_env):
     assert a[0] != b[0]  # another seed places the cube elsewhere
 
 
+def test_sorted_choice_draws_the_same_name_whatever_the_order_of_the_names():
+    from kintsugi.domains.robosuite.env import SortedChoice
+
+    names = ["Milk", "Bread", "Cereal", "Can"]
+    picks = set()
+    for order in (names, names[::-1], sorted(names), names[2:] + names[:2]):
+        rng = np.random.default_rng(11)
+        proxy = SortedChoice(rng)
+        picks.add(proxy.choice(list(order)))
+        assert proxy.integers(0, 1000) == np.random.default_rng(11).integers(0, 1000, size=2)[1]  # shared state
+    assert len(picks) == 1
+    assert SortedChoice(np.random.default_rng(1)).choice([3, 1, 2]) == np.random.default_rng(1).choice([3, 1, 2])
+
+
+@needs_sim
+def test_single_object_tasks_pick_the_same_object_whatever_the_hash_seed():
+    # robosuite chooses the object of PickPlaceSingle / NutAssemblySingle from a set of
+    # names, whose order follows PYTHONHASHSEED; the adapter's reset must not
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from kintsugi.domains.robosuite.env import seeded_reset\n"
+        "print(*[seeded_reset(t, s)[0].obj_to_use for t in ('pick_place_single', 'nut_assembly_single') for s in (0, 1, 2, 3)])"
+    )
+    seen = set()
+    for hash_seed in ("0", "1", "2"):
+        env = dict(os.environ, PYTHONHASHSEED=hash_seed, MUJOCO_GL="egl")
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+        assert out.returncode == 0, out.stderr[-2000:]
+        seen.add(out.stdout.strip().splitlines()[-1])
+    assert len(seen) == 1, seen
+    (line,) = seen
+    assert len(set(line.split()[:4])) > 1  # the seed does choose the object
+
+
 @needs_sim
 def test_success_signal_is_the_environments_own(lift_env, domain):
     (spec,) = domain.episodes("Lift@5")

@@ -6,7 +6,7 @@ environments it built (``hard_reset=False``: a reset re-initialises the same mod
 An episode of task ``t`` with seed ``s`` is: the task's environment, its random
 generator set to ``numpy.random.default_rng(s)`` (in place: the placement samplers share
 that generator), then ``reset()``. Same seed, same episode, whatever ran before in the
-process (tested). Success is ``env._check_success()`` after any step.
+process and whatever the process's hash seed (tested; see :class:`SortedChoice`). Success is ``env._check_success()`` after any step.
 """
 
 from __future__ import annotations
@@ -99,11 +99,38 @@ def seeded_reset(task: str, seed: int) -> tuple[Any, dict]:
     import numpy as np
 
     env = raw_env(task)
-    env.rng.bit_generator.state = np.random.default_rng(check_seed(seed)).bit_generator.state
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        obs = env.reset()
+    rng = env.rng
+    rng.bit_generator.state = np.random.default_rng(check_seed(seed)).bit_generator.state
+    env.rng = SortedChoice(rng)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            obs = env.reset()
+    finally:
+        env.rng = rng
     return env, obs
+
+
+class SortedChoice:
+    """The environment's generator during ``reset()``, choosing among names in sorted order.
+
+    robosuite's single-object tasks (PickPlaceSingle, NutAssemblySingle) pick their object
+    with ``rng.choice(list(names))`` where ``names`` is a set of strings, whose order follows
+    the process's string-hash seed: the same episode seed gave a different object in another
+    process. Choosing from the sorted names draws the same index from the same generator,
+    so the object is a function of the episode seed alone. Everything else goes to the
+    generator itself (its state is shared: this object holds no state of its own)."""
+
+    def __init__(self, rng: Any):
+        self._rng = rng
+
+    def choice(self, a: Any, *args: Any, **kwargs: Any) -> Any:
+        if isinstance(a, (list, tuple)) and a and all(isinstance(x, str) for x in a):
+            a = sorted(a)
+        return self._rng.choice(a, *args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._rng, name)
 
 
 class RoboSuiteEnv:
