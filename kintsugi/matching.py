@@ -118,6 +118,17 @@ def evaluate(t: ir.Term, sub: Sub) -> clingo.Symbol | None:
     return None
 
 
+def _unify_func(t: ir.Func, s: clingo.Symbol, sub: Sub, each) -> Sub | None:
+    """A function term against a symbol: same name and arity, then ``each`` argument in turn."""
+    if s.type != clingo.SymbolType.Function or s.name != t.name or len(s.arguments) != len(t.args):
+        return None
+    for a, b in zip(t.args, s.arguments):
+        sub = each(a, b, sub)
+        if sub is None:
+            return None
+    return sub
+
+
 def unify(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
     if isinstance(t, ir.Var):
         if t.anonymous:
@@ -129,13 +140,7 @@ def unify(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
             return out
         return sub if have == s else None
     if isinstance(t, ir.Func):
-        if s.type != clingo.SymbolType.Function or s.name != t.name or len(s.arguments) != len(t.args):
-            return None
-        for a, b in zip(t.args, s.arguments):
-            sub = unify(a, b, sub)  # type: ignore[assignment]
-            if sub is None:
-                return None
-        return sub
+        return _unify_func(t, s, sub, unify)
     v = evaluate(t, sub)
     if v is None and isinstance(t, (ir.BinOp, ir.Neg)):
         return _solve_for(t, s, sub)  # `q(X + 1)`: the grounder solves the argument for X
@@ -178,13 +183,7 @@ def unify_seed(t: ir.Term, s: clingo.Symbol, sub: Sub) -> Sub | None:
     instead of failing: the body's join binds its variables and the head is then checked
     as a whole, so the seed only prunes."""
     if isinstance(t, ir.Func):
-        if s.type != clingo.SymbolType.Function or s.name != t.name or len(s.arguments) != len(t.args):
-            return None
-        for a, b in zip(t.args, s.arguments):
-            sub = unify_seed(a, b, sub)  # type: ignore[assignment]
-            if sub is None:
-                return None
-        return sub
+        return _unify_func(t, s, sub, unify_seed)
     if isinstance(t, (ir.BinOp, ir.Neg)) and evaluate(t, sub) is None:
         solved = unify(t, s, sub)
         return sub if solved is None else solved

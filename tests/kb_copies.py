@@ -8,6 +8,8 @@ The KB spans two folders (``kb/examples/kitchen*.kb`` includes the domain's S0 c
 from __future__ import annotations
 
 import shutil
+import sys
+import types
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,3 +36,14 @@ skill GO(P: place) = command("go {{P}}").
 operator go(P: place) pre at(P) skill GO(P).
 rule Go priority 1 when at(P) do go(P).
 """
+
+
+def register_stub_domain(monkeypatch, name: str, domain_class) -> None:
+    """Register ``domain_class`` as the built-in domain ``name`` for this test (a module of its
+    own in ``sys.modules``; forked workers inherit it)."""
+    mod = types.ModuleType(f"kintsugi_test_{name}_domain")
+    mod.DOMAIN = domain_class
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    from kintsugi import registry
+
+    monkeypatch.setitem(registry.BUILTIN_DOMAINS, name, mod.__name__)

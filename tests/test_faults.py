@@ -11,17 +11,15 @@ import subprocess
 import sys
 import threading
 import time
-import types
 
 import pytest
 
-from kintsugi import registry
 from kintsugi.backends import BackendConfig, RunStats
 from kintsugi.budgets import Budgets
 from kintsugi.domain import Domain, EpisodeSpec, Observation, StepResult
 from kintsugi.runner import run_bank, summarize
 
-from kb_copies import one_place_kb
+from kb_copies import one_place_kb, register_stub_domain
 
 FAULTY_KB = one_place_kb("faulty")
 
@@ -69,10 +67,7 @@ class FaultyDomain(Domain):
 @pytest.fixture
 def faulty(tmp_path, monkeypatch):
     """The faulty domain, registered in this process (forked workers inherit it)."""
-    mod = types.ModuleType("kintsugi_test_faulty_domain")
-    mod.DOMAIN = FaultyDomain
-    monkeypatch.setitem(sys.modules, mod.__name__, mod)
-    monkeypatch.setitem(registry.BUILTIN_DOMAINS, "faulty", mod.__name__)
+    register_stub_domain(monkeypatch, "faulty", FaultyDomain)
     kb = tmp_path / "faulty.kb"
     kb.write_text(FAULTY_KB, encoding="utf-8")
     return str(kb)

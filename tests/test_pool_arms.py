@@ -7,16 +7,14 @@ from __future__ import annotations
 
 import os
 import sys
-import types
 
 import pytest
 
-from kintsugi import registry
 from kintsugi.backends import BackendConfig, RunStats, _Scheduler, run_baseline_specs, run_specs
 from kintsugi.domain import Domain, EpisodeSpec, Observation, StepResult
 from kintsugi.errors import DomainError, KintsugiError
 
-from kb_copies import one_place_kb
+from kb_copies import one_place_kb, register_stub_domain
 
 KB = one_place_kb("twoarm")
 
@@ -67,10 +65,7 @@ class TwoArmDomain(Domain):
 
 @pytest.fixture
 def twoarm(tmp_path, monkeypatch):
-    mod = types.ModuleType("kintsugi_test_twoarm_domain")
-    mod.DOMAIN = TwoArmDomain
-    monkeypatch.setitem(sys.modules, mod.__name__, mod)
-    monkeypatch.setitem(registry.BUILTIN_DOMAINS, "twoarm", mod.__name__)
+    register_stub_domain(monkeypatch, "twoarm", TwoArmDomain)
     monkeypatch.setitem(PRELOADED, "pid", None)
     monkeypatch.setitem(PRELOADED, "calls", 0)
     kb = tmp_path / "twoarm.kb"
