@@ -36,7 +36,7 @@ from typing import Any, Callable
 
 from .budgets import DEFAULT_BUDGETS, Budgets
 from .domain import EpisodeSpec
-from .episode import EpisodeRecord, run_episode, settle_heap
+from .episode import EpisodeRecord, _resident, run_episode, settle_heap
 from .errors import DomainError, KintsugiError
 
 BACKENDS = ("local", "ray")
@@ -201,12 +201,6 @@ class BaselineWorker:
         rec["wall_s"] = float(rec.get("wall_s", time.perf_counter() - w)) + settled
         rec.setdefault("cpu_s", round(cpu, 4))
         return rec, cpu, _resident()
-
-
-def _resident() -> int:
-    from .episode import _resident as resident
-
-    return resident()
 
 
 def crashed_record(spec: EpisodeSpec, how: str, attempts: int):

@@ -92,13 +92,18 @@ class _Clause:
         """The clause's head tuples in this evaluation (undefined instances dropped)."""
         fn = self.fn
         if fn is _LATER:
-            try:
-                fn = self.fn = compile_clause(self._atom, self.plan.order, HELPERS)
-            except NoCode:
-                fn = self.fn = None
+            fn = self.write()
         if fn is not None:
             return fn(ev)
         return [v for v in [tuple([f(env) for f in self.head]) for env in self.plan.run(ev, {})] if None not in v]
+
+    def write(self) -> Any:
+        """Write the clause's function (None when it has no code: its plan is interpreted)."""
+        try:
+            self.fn = compile_clause(self._atom, self.plan.order, HELPERS)
+        except NoCode:
+            self.fn = None
+        return self.fn
 
 
 _LATER = object()
@@ -286,10 +291,7 @@ class FastPath:
         for cls in [*self.clauses.values(), *self.cand_clauses.values()]:
             for c in cls:
                 if c.fn is _LATER:
-                    try:
-                        c.fn = compile_clause(c._atom, c.plan.order, HELPERS)
-                    except NoCode:
-                        c.fn = None
+                    c.write()
                     n += 1
         return n
 
