@@ -186,10 +186,11 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     # thresholds the failing decisions read indirectly: through the predicates, targets and
     # fields their rules use, the operator of the action taken and its skill (nearest first)
     ops = [f"L3.operator.{s.decision.action.split('(')[0]}" for s in sites if s.decision.action]
-    reached = [n for n in reachable_thresholds(kb, [e.key for e in mentioned] + ops) if n not in hot_thresholds]
+    reach = reachable(kb, [e.key for e in mentioned] + ops)
+    reached = [n for n in reachable_thresholds(kb, (), reach) if n not in hot_thresholds]
     # derived predicates the failing decisions depend on without naming them (e.g. a predicate
     # under a negated literal of a blocked rule's guard), nearest first
-    deeper = [e for _d, e in reachable(kb, [e.key for e in mentioned] + ops) if e.key not in mentioned_keys and isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field")]
+    deeper = [e for _d, e in reach if e.key not in mentioned_keys and isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field")]
     directions = directions or {}
     # a threshold whose last accepted move went one way continues that way first (pattern search)
     going = [n for n in thresholds if thresholds[n].key in directions]
@@ -343,12 +344,13 @@ def reachable(kb: ir.KB, keys: list[str]) -> list[tuple[int, object]]:
     return out
 
 
-def reachable_thresholds(kb: ir.KB, keys: list[str]) -> list[str]:
+def reachable_thresholds(kb: ir.KB, keys, reach: list[tuple[int, object]] | None = None) -> list[str]:
     """Thresholds read by the entries ``keys`` or, transitively, by the predicates, targets,
-    fields, operators and skills they name; nearest first, then KB order."""
+    fields, operators and skills they name; nearest first, then KB order. ``reach``: what
+    :func:`reachable` already gave for ``keys``."""
     thresholds = [e.name for e in kb.by_kind("threshold")]
     found: list[str] = []
-    for _d, e in reachable(kb, keys):
+    for _d, e in reach if reach is not None else reachable(kb, list(keys)):
         tokens = set(_IDENT.findall(e.dsl()))
         found += [n for n in thresholds if n in tokens and n not in found]
     return found
