@@ -308,8 +308,12 @@ def _threshold_moves(t: ir.Threshold, rank: int, direction: int = 0) -> list[Can
 def _interleaved_moves(ts: list[ir.Threshold], rank: int, directions: dict[str, int]) -> list[Candidate]:
     """Moves of several thresholds, round-robin: each one's first value before any one's second
     (the per-kind screening limit then reaches every threshold, not only the first two)."""
-    lists = [_threshold_moves(t, rank, directions.get(t.key, 0)) for t in ts]
-    out: list[Candidate] = []
+    return round_robin([_threshold_moves(t, rank, directions.get(t.key, 0)) for t in ts])
+
+
+def round_robin(lists: list[list]) -> list:
+    """Every list's first item (in list order), then every list's second, and so on."""
+    out: list = []
     for i in range(max((len(l) for l in lists), default=0)):
         out += [l[i] for l in lists if i < len(l)]
     return out

@@ -37,7 +37,7 @@ from kintsugi.syntax import kb_from_text
 
 from ..editor_base import Editor, EditorError, Round
 from ..evidence import FILE_NAME, FailurePoint, read_points
-from .candidates import Candidate, Site, generate
+from .candidates import Candidate, Site, generate, round_robin
 from .quick import outcome
 
 MAX_SCREEN = 600
@@ -273,21 +273,7 @@ def _spread(points: list[FailurePoint], n: int) -> list[FailurePoint]:
     by_reason: dict[tuple, dict[tuple, list[FailurePoint]]] = {}
     for p in points:
         by_reason.setdefault((order[p.reason], p.reason), {}).setdefault((p.rule or "", p.action or ""), []).append(p)
-    queues = []
-    for r in sorted(by_reason):
-        groups = [list(g) for g in by_reason[r].values()]
-        q: list[FailurePoint] = []
-        while any(groups):
-            for g in groups:
-                if g:
-                    q.append(g.pop(0))
-        queues.append(q)
-    out: list[FailurePoint] = []
-    while len(out) < n and any(queues):
-        for q in queues:
-            if q and len(out) < n:
-                out.append(q.pop(0))
-    return out
+    return round_robin([round_robin(list(by_reason[r].values())) for r in sorted(by_reason)])[:n]
 
 
 def parse_spec(arg: str) -> SearchEditor:
