@@ -172,7 +172,7 @@ def evolve(
         partial = ran is not None and ran < before.total
         log = RoundLog(k, diff.op, diff.key, g.decision, g.reason, before.solved, after, before.total, g.message, ran, partial)
         result.rounds.append(log)
-        shown = _focus_shown(before, fa, getattr(verifier, "health", None))
+        shown = _focus_shown(before, fa, partial, getattr(verifier, "health", None))
         print(f"round {k}: {diff.op} {diff.key}: {g.decision}{' (' + g.reason + ')' if g.reason else ''}; focus {shown}", file=out)
         if g.decision == "kept":
             accepted += 1
@@ -207,13 +207,13 @@ def evolve(
     return result
 
 
-def _focus_shown(before, after, health: str | None) -> str:
+def _focus_shown(before, after, partial: bool, health: str | None) -> str:
     """The round's focus figures: ``10/30 -> 12/30`` for a complete measurement; for a
     rollout the gate stopped early (:class:`.search.rollout.LocalVerifier`) the episodes it ran
     and the bound that stopped it, not the partial count as if it were the measurement."""
     if after is None:
         return f"{before.solved}/{before.total}"
-    if after.total >= before.total:
+    if not partial:
         return f"{before.solved}/{before.total} -> {after.solved}/{after.total}"
     bound = "cannot reach" if health else "cannot exceed"
     return f"{before.solved}/{before.total} -> stopped after {after.total} of {before.total} episodes ({after.solved} solved): {bound} {before.solved}/{before.total}"
