@@ -160,6 +160,18 @@ def _slow_tool(drift: str) -> tuple[set[str], int]:
     raise ValueError(f"bad kitchen drift {drift!r}")
 
 
+def _drift_domain(base, base_name: str, drift: str, env_class):
+    """The domain class ``base`` registered under the drifted name, its episodes run in ``env_class``."""
+
+    class DriftDomain(base):
+        name = f"{base_name}~{drift}"
+
+        def make_env(self, spec):
+            return env_class(spec)
+
+    return DriftDomain
+
+
 def _kitchen_domain(base_name: str, drift: str):
     from kintsugi.domains.kitchen import KitchenDomain, KitchenEnv, world
 
@@ -205,13 +217,7 @@ def _kitchen_domain(base_name: str, drift: str):
                 w.step = step
                 return obs
 
-    class DriftDomain(KitchenDomain):
-        name = f"{base_name}~{drift}"
-
-        def make_env(self, spec):
-            return DriftEnv(spec)
-
-    return DriftDomain
+    return _drift_domain(KitchenDomain, base_name, drift, DriftEnv)
 
 
 # ----------------------------------------------------------------------------- metaworld
@@ -409,13 +415,7 @@ def _textcraft_domain(base_name: str, drift: str):
             self.game = game if refuse is None else StockGame(game, refuse)
             return tc.Observation(facts=tc.tokenize_initial(self.initial_text), text=self.initial_text)
 
-    class DriftDomain(Base):
-        name = f"{base_name}~{drift}"
-
-        def make_env(self, spec):
-            return DriftEnv(spec)
-
-    return DriftDomain
+    return _drift_domain(Base, base_name, drift, DriftEnv)
 
 
 # ----------------------------------------------------------------------------- alfworld
@@ -558,13 +558,7 @@ def _alfworld_domain(base_name: str, drift: str):
                 self._env = AlfworldDriftGame(load_game(self.gamefile, self.request_infos, self.horizon), drift)
             return super().reset()
 
-    class DriftDomain(Base):
-        name = f"{base_name}~{drift}"
-
-        def make_env(self, spec):
-            return DriftEnv(spec)
-
-    return DriftDomain
+    return _drift_domain(Base, base_name, drift, DriftEnv)
 
 
 def untouched(domain: str, drift: str, states, calls) -> bool:
