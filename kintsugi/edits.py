@@ -36,8 +36,8 @@ OPERATIONS: dict[str, tuple[tuple[str, ...], str]] = {
     "modify_threshold": (("L1",), "set a threshold's value within its declared bounds; payload: {\"value\": int}"),
     "add_rule": (("L4",), "add one policy rule; payload: `rule Name priority N when ... do ...`"),
     "remove_rule": (("L4", "L5"), "remove a rule or recovery rule by key; payload: empty"),
-    "modify_rule_guard": (("L4", "L5"), "replace a rule's guard; payload: the literals, e.g. `at(R), not open(R)`"),
-    "modify_priority": (("L4", "L5"), "set a rule's priority; payload: {\"priority\": int}"),
+    "modify_rule_guard": (("L4", "L5"), "replace a rule's guard (a monitor's trigger); payload: the literals, e.g. `at(R), not open(R)`"),
+    "modify_priority": (("L4", "L5"), "set the priority of a rule, recovery rule or monitor; payload: {\"priority\": int}"),
     "add_skill": (("L3",), "add a skill binding; payload: `skill NAME(P: type) = prim(...).`"),
     "extend_skill_body": (("L3",), "append primitive calls to a skill; payload: `command(\"...\")`"),
     "add_object_fact": (("L2",), "add ground facts to a relation, or declare an object; payload: `rel(a, b).` or `object x : t.`"),
@@ -309,13 +309,14 @@ def _modify(old, diff: KBDiff):
             raise _fail(f"value {v} is outside the threshold's bounds [{old.lo}, {old.hi}]", diff)
         return replace(old, value=v)
     if op == "modify_priority":
-        if not isinstance(old, (ir.Rule, ir.Recovery)):
-            raise _fail("modify_priority edits a rule or recovery rule", diff)
+        if not isinstance(old, (ir.Rule, ir.Recovery, ir.Monitor)):
+            raise _fail("modify_priority edits a rule, recovery rule or monitor", diff)
         return replace(old, priority=_field(diff, "priority", int))
     if op == "modify_rule_guard":
-        if not isinstance(old, (ir.Rule, ir.Recovery)):
-            raise _fail("modify_rule_guard edits a rule or recovery rule", diff)
-        return replace(old, guard=_syntax(parse_part, diff, _text(diff), "body", "<guard>"))
+        if not isinstance(old, (ir.Rule, ir.Recovery, ir.Monitor)):
+            raise _fail("modify_rule_guard edits a rule or recovery rule guard, or a monitor's trigger", diff)
+        lits = _syntax(parse_part, diff, _text(diff), "body", "<guard>")
+        return replace(old, trigger=lits) if isinstance(old, ir.Monitor) else replace(old, guard=lits)
     if op == "extend_skill_body":
         if not isinstance(old, ir.Skill):
             raise _fail("extend_skill_body edits a skill", diff)

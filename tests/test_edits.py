@@ -126,6 +126,21 @@ def test_every_operation_has_a_working_example(kb):
     assert covered == set(OPERATIONS)
 
 
+def test_a_monitor_has_its_priority_and_trigger_edited(kb):
+    """The fault classes swap monitor priorities and drop trigger literals; the inverse edits exist."""
+    from kintsugi.engine import Engine
+
+    new, audit = apply(kb, D(op="modify_priority", layer="L5", key="L5.monitor.stuck", path="priority", payload={"priority": 40}))
+    assert new.get("L5.monitor.stuck").priority == 40 and audit.before != audit.after
+    new, _ = apply(new, D(op="modify_rule_guard", layer="L5", key="L5.monitor.bad_command", path="guard", payload="nothing_happens, at(R), closed_seen(R)"))
+    m = new.get("L5.monitor.bad_command")
+    assert [l.dsl() for l in m.trigger] == ["nothing_happens", "at(R)", "closed_seen(R)"] and m.recover_action is not None
+    Engine(check(new))  # type-checks and compiles
+    assert "monitor bad_command priority 99 when nothing_happens, at(R), closed_seen(R) recover do open(R)." in format_kb(new)
+    with pytest.raises(DiffError, match="not admitted on layer L1"):
+        apply(kb, D(op="modify_rule_guard", layer="L1", key="L1.threshold.patience", path="guard", payload="at(R)"))
+
+
 def test_apply_is_pure_and_deterministic(kb):
     d = D(op="modify_threshold", layer="L1", key="L1.threshold.patience", payload={"value": 9})
     before = format_kb(kb)
