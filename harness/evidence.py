@@ -13,6 +13,14 @@ this picks, per failed episode, the steps that matter:
 * ``progress``: a few earlier decisions whose next observation held something new. These
   went right; an edit that changes them is suspect (the search editor scores it down).
 
+And from the successful episodes of the same bank, when their states were kept (a light
+log, :func:`kintsugi.episode.run_episode` ``keep_states``):
+
+* ``kept``: the decisions of a successful episode, every one of its states (whole
+  episodes, spread over the families, up to a cap). The environments are deterministic
+  per seed, so an edit that decides the same on every state of a successful episode
+  provably still solves it; one that changes a decision there may lose it.
+
 Each point keeps the state (raw facts and previous-step fields) so a candidate KB can be
 asked what it would do there. Nothing here reads a KB.
 """
@@ -27,6 +35,8 @@ from kintsugi.runner import EpisodeRecord
 
 MAX_EPISODES = 24
 MAX_POINTS = 4
+#: at most this many ``kept`` points (states of successful episodes) per bank
+MAX_KEPT = 300
 FILE_NAME = "failure_points.jsonl"
 
 
@@ -35,7 +45,7 @@ class FailurePoint:
     episode_id: str
     family: str
     step: int
-    reason: str  # last | last_progress | invalid | effect | monitor | progress (a decision that made progress: keep it)
+    reason: str  # last | last_progress | invalid | effect | monitor | progress (a decision that made progress: keep it) | kept (a state of a successful episode)
     status: str
     rule: str | None
     action: str | None
@@ -43,7 +53,7 @@ class FailurePoint:
     prev: tuple
 
     def __post_init__(self) -> None:
-        if self.reason not in ("last", "last_progress", "invalid", "effect", "monitor", "progress"):
+        if self.reason not in ("last", "last_progress", "invalid", "effect", "monitor", "progress", "kept"):
             raise ValueError(f"unknown failure-point reason {self.reason!r}")
 
     def to_json(self) -> dict:
@@ -124,6 +134,34 @@ def failure_points(records: list[EpisodeRecord], *, max_episodes: int = MAX_EPIS
     out: list[FailurePoint] = []
     for r in chosen:
         out += episode_points(r)
+    return out
+
+
+def kept_points(records: list[EpisodeRecord], *, cap: int = MAX_KEPT) -> list[FailurePoint]:
+    """Every kept state of the successful episodes, whole episodes taken round-robin over the
+    families in bank order while they fit in ``cap`` (an episode longer than what is left is
+    skipped; a shorter one later may still fit). Episodes without a kept log give none."""
+    by_fam: dict[str, list[EpisodeRecord]] = {}
+    for r in records:
+        if r.success and r.steps_log and all("state" in s for s in r.steps_log):
+            by_fam.setdefault(r.family or "", []).append(r)
+    order: list[EpisodeRecord] = []
+    while any(by_fam.values()):
+        for fam in sorted(by_fam):
+            if by_fam[fam]:
+                order.append(by_fam[fam].pop(0))
+    out: list[FailurePoint] = []
+    for r in order:
+        if len(out) + len(r.steps_log) > cap:
+            continue
+        for i, s in enumerate(r.steps_log):
+            st = s["state"]
+            out.append(
+                FailurePoint(
+                    r.episode_id, r.family or "", int(s.get("step", i)), "kept", str(s.get("status", "action")), s.get("rule"), s.get("action"),
+                    tuple(tuple(f) for f in st.get("facts", [])), tuple(tuple(f) for f in st.get("prev", [])),
+                )
+            )
     return out
 
 

@@ -23,7 +23,7 @@ from kintsugi.domain import BankOptions
 from kintsugi.verifier import Bank, Verifier, guard_heldout, measure
 
 from .editor_base import NO_DIFF, Editor, EditorError, Round
-from .evidence import FILE_NAME as POINTS_FILE, failure_points, write_points
+from .evidence import FILE_NAME as POINTS_FILE, failure_points, kept_points, write_points
 from .export import export_markdown
 from .sandbox import Sandbox
 from .summaries import bank_summary
@@ -119,7 +119,8 @@ def evolve(
         verifier._evaluate(active, verifier.focus)
         recs = verifier.records[(format_kb(active), verifier.focus.name)]
         text = bank_summary(recs, focus)
-        write_points(run_dir / "summaries" / POINTS_FILE, failure_points(recs))
+        # the focus bank's own rollouts only: its failures and, when their states were kept, its successes
+        write_points(run_dir / "summaries" / POINTS_FILE, failure_points(recs) + kept_points(recs))
         return text
 
     active, m0 = current_records()

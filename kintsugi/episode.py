@@ -117,10 +117,13 @@ def run_episode(
     save_states: str | None = None,
     save_traces: str = "failed",
     budgets: Budgets | None = DEFAULT_BUDGETS,
+    keep_states: bool = False,
 ) -> EpisodeRecord:
     """Roll one episode out. Decisions are taken without proofs (the choice is the same);
     when the episode fails (or always, with ``save_traces="all"``) and ``keep_log`` is set,
-    every step is decided again with its proof trace (and why-not on the last state)."""
+    every step is decided again with its proof trace (and why-not on the last state).
+    ``keep_states``: a successful episode that gets no such log keeps a light one instead
+    (each step's state, status, rule and action; no proof, nothing decided again)."""
     t0 = time.perf_counter()  # the record's wall time includes the heap's housekeeping
     settle_heap()
     # the episode wall budget does not: a full collection of a large inherited heap (a
@@ -197,6 +200,8 @@ def run_episode(
     rec.env_s = env_s
     if keep_log and (not rec.success or save_traces == "all"):
         rec.steps_log = _explain_steps(engine, _with_observations(steps, seen), budgets)
+    elif keep_states and rec.success:
+        rec.steps_log = [{"step": e["step"], "status": e["status"], "rule": e.get("rule"), "action": e.get("action"), "state": st.to_json(), "light": True} for st, e in steps]
     rec.wall_s = time.perf_counter() - t0
     return rec
 

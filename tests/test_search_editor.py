@@ -256,3 +256,32 @@ def test_thresholds_reached_through_the_dependency_graph():
     assert ed.prescreen(kb, moves[0], [st], before) == [0]
     moved = Engine(check(kb.replace_entries(tuple(ir.Threshold("default_gain", value=55, lo=1, hi=100) if e.key == "L1.threshold.default_gain" else e for e in kb.entries))))
     assert outcome(moved, st)[:2] == before[0][:2]  # the action alone did not change
+
+
+def test_kept_points_make_a_safe_candidate_win(tmp_path, monkeypatch):
+    """The focus bank's successful episodes are evidence too (``kept`` points): of two
+    candidates that change the same failing decisions, the one that also changes decisions
+    of successful episodes loses to the one that changes none of them (safe), although it
+    comes first in evidence order. Without kept points (a gate that keeps no states) the
+    first one is proposed: the kept points alone change the choice. (With OpenHere deleted,
+    focus episode kitchen-0 still succeeds and passes a closed fridge: opening it changes
+    that episode's decision, opening any other closed receptacle does not.)"""
+    from kintsugi.harness.search import editor as editor_mod
+    from kintsugi.harness.search.rollout import LocalVerifier
+
+    start = mutated(tmp_path)
+    unsafe = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenSeen", "payload": "rule OpenSeen priority 96 when closed_seen(R) do open(R)."})
+    safe = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenAgain", "payload": "rule OpenAgain priority 95 when closed_here(R), not rtype_of(R, fridge) do open(R)."})
+    monkeypatch.setattr(editor_mod, "generate", lambda kb, sites, directions=None: [unsafe, safe])
+    chosen = {}
+    for keep in (True, False):
+        fb, pb = Bank("kitchen", FOCUS), Bank("kitchen", PROTECT)
+        ed = small_editor()
+        run(tmp_path, start, ed, f"keep{keep}", rounds=1, banks=(fb, pb), verifier=LocalVerifier("kitchen", fb, pb, smoke=0, keep_states=keep))
+        points = (tmp_path / f"keep{keep}" / "summaries" / "failure_points.jsonl").read_text().splitlines()
+        kept = [p for p in points if json.loads(p)["reason"] == "kept"]
+        assert bool(kept) == keep
+        chosen[keep] = ed.proposals[0]
+        assert ed.stats[0]["kept_points"] == len(kept)
+    assert chosen[False]["key"] == "L4.rule.OpenSeen"
+    assert chosen[True]["key"] == "L4.rule.OpenAgain" and "safe on" in chosen[True]["expected_effect"]

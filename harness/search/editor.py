@@ -41,6 +41,15 @@ from .candidates import Candidate, Site, generate, round_robin
 from .quick import outcome
 
 MAX_SCREEN = 600
+#: ranks a candidate that changes a decision of a successful focus episode (a ``kept`` point)
+#: is demoted by: a safe candidate wins over an unsafe one of the same rank and of the rank below
+UNSAFE_RANK = 1
+#: weight of a successful episode whose action changes at a kept point ("may be lost") in the score
+LOST_WEIGHT = 2
+#: kinds whose quota and screening limit are per rule (with ``per_rule``); thresholds are per threshold
+PER_RULE_KINDS = ("guard_add", "guard_drop", "priority")
+#: with per-rule quotas, at most this many times ``kind_screen`` candidates of one kind are screened per pass
+KIND_CAP = 3
 #: ranks a kind of edit is demoted by for each rejection by the gate
 PENALTY = 2
 
@@ -48,7 +57,7 @@ PENALTY = 2
 class SearchEditor(Editor):
     name = "search"
 
-    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40):
+    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 1):
         super().__init__()
         if max_screen < 1 or max_sites < 1:
             raise EditorError("search editor: max_screen and max_sites must be positive")
@@ -63,6 +72,10 @@ class SearchEditor(Editor):
         self.proposals: list[dict] = []
         self.quota = quota
         self.kind_screen = kind_screen
+        #: ranks an unsafe candidate (one that changes a decision of a successful episode) is demoted by
+        self.unsafe_rank = unsafe_rank
+        #: guard edits and priority moves: quota and screening limit per rule (1) or per kind (0)
+        self.per_rule = per_rule
         self._tried: set[tuple[str, str]] = set()
         self._screen_cache: dict[tuple[str, str], tuple] = {}
         #: kinds of edit the gate rejected since the last acceptance (each rejection demotes the kind one rank)
@@ -131,16 +144,17 @@ class SearchEditor(Editor):
         self._learn(rnd.feedback)
         row = {"round": rnd.number, "points": len(points), "generated": 0, "screened": 0, "no_change": 0, "apply_failed": 0, "already_tried": 0}
         self.stats.append(row)
-        if not points:
+        if not any(p.reason not in ("progress", "kept") for p in points):
             row["wall_s"] = round(time.perf_counter() - t0, 3)
             return None
         sha = kb_sha(kb)
         gkey = (sha, hash(tuple(json.dumps(p.to_json(), sort_keys=True) for p in points)), tuple(sorted(self._directions.items())))
         if gkey not in self._generated:  # the same KB and evidence as last round (a rejection): reuse
             self._generated = {gkey: self._sites_and_candidates(kb, points)}
-        sites, states, before, n_fail, cands = self._generated[gkey]
+        sites, states, before, n_fail, cands, kept = self._generated[gkey]
         row["generated"] = len(cands)
-        passing: list[tuple[int, int, int, Candidate, list[int]]] = []
+        row["kept_points"] = len(kept[0])
+        passing: list[tuple] = []
         screened: dict = {}
         passed: dict = {}
         # first pass: at most kind_screen candidates of each kind; when none of them passes,
@@ -155,18 +169,29 @@ class SearchEditor(Editor):
                         row["already_tried"] += 1
                     continue
                 # thresholds: a quota and a screening limit per threshold (2 values each in the
-                # first pass), so the score compares the moves of every threshold reached
-                qk = (c.kind, c.diff["key"]) if c.kind == "threshold" else c.kind
-                lim = 2 * (limit // self.kind_screen) if c.kind == "threshold" else limit
+                # first pass), so the score compares the moves of every threshold reached; guard
+                # edits and priority moves: per rule (the kind screens at most KIND_CAP x as many)
+                if c.kind == "threshold":
+                    qk, lim = (c.kind, c.diff["key"]), 2 * (limit // self.kind_screen)
+                elif self.per_rule and c.kind in PER_RULE_KINDS:
+                    qk, lim = (c.kind, c.diff["key"]), limit
+                    if screened.get(c.kind, 0) >= KIND_CAP * limit:
+                        continue
+                else:
+                    qk, lim = c.kind, limit
+                # the quota counts safe candidates: an unsafe one (it changes a decision of a
+                # successful episode) does not end the screening of its kind (a safe one may follow)
                 if passed.get(qk, 0) >= self.quota or screened.get(qk, 0) >= lim:
                     continue
                 if key in self._screen_cache:
-                    changed, acted = self._screen_cache[key]
+                    changed, acted, moved, lost = self._screen_cache[key]
                 else:
                     row["screened"] += 1
                     screened[qk] = screened.get(qk, 0) + 1
-                    changed, acted = self._screen(kb, c, states, before, n_fail)
-                    self._screen_cache[key] = (changed, acted)
+                    if qk != c.kind:
+                        screened[c.kind] = screened.get(c.kind, 0) + 1
+                    changed, acted, moved, lost = self._screen(kb, c, states, before, n_fail, kept)
+                    self._screen_cache[key] = (changed, acted, moved, lost)
                 if changed is None:
                     row["apply_failed"] += 1
                     self._tried.add(key)
@@ -174,17 +199,26 @@ class SearchEditor(Editor):
                     row["no_change"] += 1
                     self._tried.add(key)
                 else:
-                    passed[qk] = passed.get(qk, 0) + 1
+                    if moved:
+                        if passed.get((qk, "unsafe"), 0) >= self.quota:
+                            continue
+                        passed[(qk, "unsafe")] = passed.get((qk, "unsafe"), 0) + 1
+                    else:
+                        passed[qk] = passed.get(qk, 0) + 1
                     episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
                     # a decision that made progress is harmed when its action changes (not only its arguments)
                     harmed = sum(1 for i in acted if sites[i].point.reason == "progress")
-                    passing.append((c.rank + self._penalty.get(c.kind, 0), harmed - episodes, idx, c, changed))
+                    # a successful episode whose action changes at a kept point may be lost; a
+                    # candidate that changes no kept decision at all provably keeps every one (safe)
+                    unsafe = 1 if moved else 0
+                    rank = c.rank + self._penalty.get(c.kind, 0) + self.unsafe_rank * unsafe
+                    passing.append((rank, unsafe, LOST_WEIGHT * len(lost) + harmed - episodes, idx, c, changed, moved, lost))
             if passing:
                 break
         row["wall_s"] = round(time.perf_counter() - t0, 3)
         if not passing:
             return None
-        _rank, _score, _idx, c, changed = min(passing, key=lambda t: t[:3])
+        _rank, _unsafe, _score, _idx, c, changed, moved, lost = min(passing, key=lambda t: t[:4])
         _neg = -len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
         self._last_kind = c.kind
         if c.kind == "threshold":
@@ -193,8 +227,12 @@ class SearchEditor(Editor):
         self._tried.add((sha, c.digest()))
         diff = dict(c.diff)
         diff["evidence"] = sorted({sites[i].point.episode_id for i in changed})[:8]
-        diff["expected_effect"] = f"changes the action at {len(changed)} of {len(sites)} failure points ({-_neg} episodes)"
-        row.update(proposed=c.kind, rank=c.rank, changed_points=len(changed), changed_episodes=-_neg)
+        kept_note = ""
+        if kept[0]:
+            n_kept = len(set(kept[2]))
+            kept_note = f"; safe on {n_kept} successful episodes" if not moved else f"; changes decisions of {len(moved)} of {n_kept} successful episodes ({len(lost)} may be lost)"
+        diff["expected_effect"] = f"changes the action at {len(changed)} of {len(sites)} failure points ({-_neg} episodes){kept_note}"
+        row.update(proposed=c.kind, rank=c.rank, changed_points=len(changed), changed_episodes=-_neg, kept_moved=len(moved), kept_lost=len(lost))
         self.proposals.append(diff)
         return diff
 
@@ -203,7 +241,7 @@ class SearchEditor(Editor):
         sites: list[Site] = []
         states: list[State] = []
         keep = [p for p in points if p.reason == "progress"][: self.max_sites]
-        for p in _spread([p for p in points if p.reason != "progress"], self.max_sites) + keep:
+        for p in _spread([p for p in points if p.reason not in ("progress", "kept")], self.max_sites) + keep:
             st = State.of(p.facts, p.prev)
             try:
                 d = base.decide(st, why_not=True)
@@ -213,7 +251,20 @@ class SearchEditor(Editor):
             states.append(st)
         before = [outcome(base, st) for st in states]
         n_fail = sum(1 for s in sites if s.point.reason != "progress")  # _spread's points come first
-        return sites, states, before, n_fail, self._order(generate(kb, sites, self._directions))
+        # kept points (states of successful episodes): decided without why-not, never candidate sources
+        k_states, k_before, k_eps = [], [], []
+        for p in points:
+            if p.reason != "kept":
+                continue
+            st = State.of(p.facts, p.prev)
+            try:
+                o = outcome(base, st)
+            except KintsugiError:
+                continue
+            k_states.append(st)
+            k_before.append(o)
+            k_eps.append(p.episode_id)
+        return sites, states, before, n_fail, self._order(generate(kb, sites, self._directions)), (k_states, k_before, k_eps)
 
     def prescreen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None) -> list[int] | None:
         """Indices of the failure states where the candidate decides differently (status, action,
@@ -223,13 +274,16 @@ class SearchEditor(Editor):
         the progress points are decided only when some failure point changed."""
         return self._screen(kb, cand, states, before, n_fail)[0]
 
-    def _screen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None) -> tuple:
-        """(states decided differently, those where the status or action changed); (None, None)."""
+    def _screen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None, kept: tuple | None = None) -> tuple:
+        """(states decided differently, those where the status or action changed, successful
+        episodes with a kept state decided differently, those where the status or action changed
+        there); all None if the candidate does not apply. Progress and kept points are decided
+        only when some failure point changed; an episode's kept states stop at its first action change."""
         try:
             new, _audit = apply(kb, parse_diff(cand.diff))
             engine = Engine(check(new))
         except KintsugiError:
-            return None, None
+            return None, None, None, None
         changed, acted = [], []
         for i, st in enumerate(states):
             o = outcome(engine, st)
@@ -239,7 +293,23 @@ class SearchEditor(Editor):
                     acted.append(i)
             if n_fail is not None and i + 1 == n_fail and not changed:
                 break
-        return changed, acted
+        moved: list[str] = []
+        lost: list[str] = []
+        if kept is not None and any(i < (n_fail if n_fail is not None else len(states)) for i in changed):
+            k_states, k_before, k_eps = kept
+            for st, b, ep in zip(k_states, k_before, k_eps):
+                if lost and lost[-1] == ep:
+                    continue
+                try:
+                    o = outcome(engine, st)
+                except KintsugiError:
+                    o = None
+                if o != b:
+                    if not moved or moved[-1] != ep:
+                        moved.append(ep)
+                    if o is None or o[:2] != b[:2]:
+                        lost.append(ep)
+        return changed, acted, moved, lost
 
     def _order(self, cands: list[Candidate]) -> list[Candidate]:
         rng = random.Random(self.seed)
@@ -281,8 +351,8 @@ def parse_spec(arg: str) -> SearchEditor:
     opts: dict[str, int] = {}
     for part in filter(None, (p.strip() for p in arg.split(","))):
         k, eq, v = part.partition("=")
-        if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen"):
-            raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N")
+        if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen", "unsafe_rank", "per_rule"):
+            raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N, quota=N, kind_screen=N, unsafe_rank=N, per_rule=0|1")
         try:
             opts[k] = int(v)
         except ValueError:

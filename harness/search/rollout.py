@@ -5,6 +5,9 @@
 * runs episodes in this process, one after the other, with the KB compiled once from its
   IR (the local backend starts a worker pool and re-parses the KB file for every
   evaluation: about 1.2 s of a kitchen evaluation whose 30 episodes take 0.2 s);
+* keeps, for the focus bank's successful episodes, a light log of the states decided (no
+  proofs; :func:`kintsugi.episode.run_episode` ``keep_states``): the loop writes them as
+  ``kept`` points for the search editor. The protect bank's rollouts keep nothing;
 * stops a candidate's rollout on a bank as soon as it cannot pass the gate there. On the
   focus bank the episodes the incumbent failed are run first; once the candidate's
   successes plus the episodes still to run cannot exceed the incumbent's successes, it is
@@ -36,9 +39,12 @@ from kintsugi.verifier import Bank, Metrics, Verdict, Verifier, accepts, measure
 
 
 class LocalVerifier(Verifier):
-    def __init__(self, *args, early_stop: bool = True, **kw):
+    def __init__(self, *args, early_stop: bool = True, keep_states: bool = True, **kw):
         super().__init__(*args, **kw)
         self.early_stop = early_stop
+        #: the focus bank's successful episodes keep a light log of their states (the loop's
+        #: ``kept`` points: decisions a candidate should not change); never the protect bank's
+        self.keep_states = keep_states
         #: candidates rejected before their measurement was complete: (bank, episodes run, of)
         self.stopped_early: list[tuple[str, int, int]] = []
         self._engines: dict[str, Engine] = {}
@@ -60,8 +66,9 @@ class LocalVerifier(Verifier):
         budgets = self._backend().budgets
         idx = order if order is not None else list(range(len(specs)))
         got: dict[int, EpisodeRecord] = {}
+        keep = self.keep_states and bank is self.focus
         for n, i in enumerate(idx):
-            got[i] = run_episode(engine, domain, specs[i], budgets=budgets)
+            got[i] = run_episode(engine, domain, specs[i], budgets=budgets, keep_states=keep)
             if stop is not None and n + 1 < len(idx) and stop(list(got.values()), len(idx) - n - 1):
                 return [got[i] for i in sorted(got)], False
         return [got[i] for i in range(len(specs))], True
