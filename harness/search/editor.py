@@ -184,14 +184,14 @@ class SearchEditor(Editor):
                 if passed.get(qk, 0) >= self.quota or screened.get(qk, 0) >= lim:
                     continue
                 if key in self._screen_cache:
-                    changed, acted, moved, lost = self._screen_cache[key]
+                    changed, acted, moved, lost, more = self._screen_cache[key]
                 else:
                     row["screened"] += 1
                     screened[qk] = screened.get(qk, 0) + 1
                     if qk != c.kind:
                         screened[c.kind] = screened.get(c.kind, 0) + 1
-                    changed, acted, moved, lost = self._screen(kb, c, states, before, n_fail, kept)
-                    self._screen_cache[key] = (changed, acted, moved, lost)
+                    changed, acted, moved, lost, more = self._screen(kb, c, states, before, n_fail, kept)
+                    self._screen_cache[key] = (changed, acted, moved, lost, more)
                 if changed is None:
                     row["apply_failed"] += 1
                     self._tried.add(key)
@@ -205,21 +205,22 @@ class SearchEditor(Editor):
                         passed[(qk, "unsafe")] = passed.get((qk, "unsafe"), 0) + 1
                     else:
                         passed[qk] = passed.get(qk, 0) + 1
-                    episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
+                    # failed episodes whose decision changes at a site or at another failure point
+                    episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"} | more)
                     # a decision that made progress is harmed when its action changes (not only its arguments)
                     harmed = sum(1 for i in acted if sites[i].point.reason == "progress")
                     # a successful episode whose action changes at a kept point may be lost; a
                     # candidate that changes no kept decision at all provably keeps every one (safe)
                     unsafe = 1 if moved else 0
                     rank = c.rank + self._penalty.get(c.kind, 0) + self.unsafe_rank * unsafe
-                    passing.append((rank, unsafe, LOST_WEIGHT * len(lost) + harmed - episodes, idx, c, changed, moved, lost))
+                    passing.append((rank, unsafe, LOST_WEIGHT * len(lost) + harmed - episodes, idx, c, changed, moved, lost, more))
             if passing:
                 break
         row["wall_s"] = round(time.perf_counter() - t0, 3)
         if not passing:
             return None
-        _rank, _unsafe, _score, _idx, c, changed, moved, lost = min(passing, key=lambda t: t[:4])
-        _neg = -len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"})
+        _rank, _unsafe, _score, _idx, c, changed, moved, lost, more = min(passing, key=lambda t: t[:4])
+        _neg = -len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"} | more)
         self._last_kind = c.kind
         if c.kind == "threshold":
             t = kb.get(c.diff["key"])
@@ -241,7 +242,8 @@ class SearchEditor(Editor):
         sites: list[Site] = []
         states: list[State] = []
         keep = [p for p in points if p.reason == "progress"][: self.max_sites]
-        for p in _spread([p for p in points if p.reason not in ("progress", "kept")], self.max_sites) + keep:
+        spread = _spread([p for p in points if p.reason not in ("progress", "kept")], self.max_sites)
+        for p in spread + keep:
             st = State.of(p.facts, p.prev)
             try:
                 d = base.decide(st, why_not=True)
@@ -264,7 +266,17 @@ class SearchEditor(Editor):
             k_states.append(st)
             k_before.append(o)
             k_eps.append(p.episode_id)
-        return sites, states, before, n_fail, self._order(generate(kb, sites, self._directions)), (k_states, k_before, k_eps)
+        # the other failure points (beyond max_sites): decided only to count the failed episodes a candidate changes
+        taken = {id(p) for p in spread}
+        x_states, x_before, x_eps = [], [], []
+        for p in points:
+            if p.reason in ("progress", "kept") or id(p) in taken:
+                continue
+            st = State.of(p.facts, p.prev)
+            x_states.append(st)
+            x_before.append(outcome(base, st))
+            x_eps.append(p.episode_id)
+        return sites, states, before, n_fail, self._order(generate(kb, sites, self._directions)), (k_states, k_before, k_eps, x_states, x_before, x_eps)
 
     def prescreen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None) -> list[int] | None:
         """Indices of the failure states where the candidate decides differently (status, action,
@@ -283,7 +295,7 @@ class SearchEditor(Editor):
             new, _audit = apply(kb, parse_diff(cand.diff))
             engine = Engine(check(new))
         except KintsugiError:
-            return None, None, None, None
+            return None, None, None, None, None
         changed, acted = [], []
         for i, st in enumerate(states):
             o = outcome(engine, st)
@@ -295,8 +307,12 @@ class SearchEditor(Editor):
                 break
         moved: list[str] = []
         lost: list[str] = []
+        more: set[str] = set()
         if kept is not None and any(i < (n_fail if n_fail is not None else len(states)) for i in changed):
-            k_states, k_before, k_eps = kept
+            k_states, k_before, k_eps, x_states, x_before, x_eps = kept
+            for st, b, ep in zip(x_states, x_before, x_eps):
+                if ep not in more and outcome(engine, st) != b:
+                    more.add(ep)
             for st, b, ep in zip(k_states, k_before, k_eps):
                 if lost and lost[-1] == ep:
                     continue
@@ -309,7 +325,7 @@ class SearchEditor(Editor):
                         moved.append(ep)
                     if o is None or o[:2] != b[:2]:
                         lost.append(ep)
-        return changed, acted, moved, lost
+        return changed, acted, moved, lost, more
 
     def _order(self, cands: list[Candidate]) -> list[Candidate]:
         rng = random.Random(self.seed)
