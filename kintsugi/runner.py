@@ -41,11 +41,13 @@ def run_bank(
     backend=None,
     on_record: Callable | None = None,
     stats=None,
+    keep_states: bool = False,
 ) -> list[EpisodeRecord]:
     """Run every episode on ``backend`` (a :class:`kintsugi.backends.BackendConfig`; default:
     the local process pool with ``workers``); results come back in bank order whatever the
     backend and worker count. ``on_record`` sees each record as it finishes; ``stats``
-    (a :class:`kintsugi.backends.RunStats`) is filled with the backend's timings."""
+    (a :class:`kintsugi.backends.RunStats`) is filled with the backend's timings. ``keep_states``:
+    successful episodes keep a light log of their states (:func:`run_episode`)."""
     cfg = backend if backend is not None else BackendConfig(workers=max(1, workers))
     bar = _progress(len(specs), label, progress)
 
@@ -54,7 +56,8 @@ def run_bank(
         if on_record is not None:
             on_record(rec)
 
-    out = run_specs(cfg, domain_name, specs, kb_path, episode_kw={"save_states": save_states, "save_traces": save_traces}, on_record=finished, stats=stats)
+    kw = {"save_states": save_states, "save_traces": save_traces, **({"keep_states": True} if keep_states else {})}
+    out = run_specs(cfg, domain_name, specs, kb_path, episode_kw=kw, on_record=finished, stats=stats)
     bar(None)
     return out
 

@@ -167,6 +167,10 @@ class Verdict:
 class Verifier:
     """Runs the gates for one domain; caches the metrics of KB versions it has seen."""
 
+    #: the focus bank's successful episodes keep a light log of their states (the search
+    #: editor's ``kept`` points); the protect bank's never do
+    keep_states = True
+
     def __init__(self, domain: str, focus: Bank, protect: Bank, *, health: str | None = None, smoke: int = 3, workers: int = 1, allow_heldout: bool = False, backend=None):
         if health is not None and health not in HEALTH_METRICS:
             raise KintsugiError(f"unknown health metric {health!r} (known: {', '.join(HEALTH_METRICS)})")
@@ -202,7 +206,7 @@ class Verifier:
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "kb.kb"
             path.write_text(text, encoding="utf-8")
-            records = run_bank(self.domain, specs, str(path), progress=False, backend=self._backend())
+            records = run_bank(self.domain, specs, str(path), progress=False, backend=self._backend(), keep_states=self.keep_states and bank is self.focus)
         m = measure(records, bank.name, self.health)
         self._cache[key] = (m, len(specs))
         self.records[key] = records

@@ -285,3 +285,25 @@ def test_kept_points_make_a_safe_candidate_win(tmp_path, monkeypatch):
         assert ed.stats[0]["kept_points"] == len(kept)
     assert chosen[False]["key"] == "L4.rule.OpenSeen"
     assert chosen[True]["key"] == "L4.rule.OpenAgain" and "safe on" in chosen[True]["expected_effect"]
+
+
+def test_pool_verifier_keeps_states_of_focus_successes_only(tmp_path):
+    """The pool-backed gate keeps the same light logs (the records come back from the workers):
+    the focus bank's successful episodes have their states, the protect bank's have none."""
+    from kintsugi.harness.evidence import kept_points
+
+    kb = load_kb(mutated(tmp_path))
+    v = Verifier("kitchen", Bank("kitchen", FOCUS), Bank("kitchen", PROTECT))
+    v._evaluate(kb, v.focus)
+    v._evaluate(kb, v.protect)
+    focus = v.records[(format_kb(kb), FOCUS)]
+    protect = v.records[(format_kb(kb), PROTECT)]
+    ok = [r for r in focus if r.success]
+    assert ok and all(r.steps_log and all(s.get("light") and "state" in s and "trace" not in s for s in r.steps_log) for r in ok)
+    assert all(not r.steps_log for r in protect if r.success)
+    kept = kept_points(focus)
+    assert kept and {p.episode_id for p in kept} <= {r.episode_id for r in ok}
+    assert sum(len(r.steps_log) for r in ok) == len(kept)  # every state of every successful episode (under the cap)
+    cap = len(ok[0].steps_log)  # the cap takes whole episodes only
+    small = kept_points(focus, cap=cap)
+    assert 0 < len(small) <= cap and all(sum(p.episode_id == r.episode_id for p in small) in (0, len(r.steps_log)) for r in ok)
