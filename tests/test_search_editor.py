@@ -156,9 +156,11 @@ def test_prescreen_skips_candidates_that_change_nothing(runs):
     kb = load_kb(start)
     v = Verifier("kitchen", Bank("kitchen", FOCUS), Bank("kitchen", PROTECT))
     v._evaluate(kb, v.focus)
+    from kintsugi.harness.evidence import kept_points
+
     points = failure_points(v.records[(format_kb(kb), FOCUS)])
-    # the editor's first round read the same evidence
-    assert len(points) == ed.stats[0]["points"]
+    # the editor's first round read the same evidence (and the successful episodes' kept states)
+    assert len(points) + len(kept_points(v.records[(format_kb(kb), FOCUS)])) == ed.stats[0]["points"]
     base = Engine(check(kb))
     states = [State.of(p.facts, p.prev) for p in points]
     before = [outcome(base, s) for s in states]
@@ -276,7 +278,7 @@ def test_kept_points_make_a_safe_candidate_win(tmp_path, monkeypatch):
     chosen = {}
     for keep in (True, False):
         fb, pb = Bank("kitchen", FOCUS), Bank("kitchen", PROTECT)
-        ed = small_editor()
+        ed = SearchEditor(0, max_sites=8, quota=2, kind_screen=6)  # both candidates pass and are compared
         run(tmp_path, start, ed, f"keep{keep}", rounds=1, banks=(fb, pb), verifier=LocalVerifier("kitchen", fb, pb, smoke=0, keep_states=keep))
         points = (tmp_path / f"keep{keep}" / "summaries" / "failure_points.jsonl").read_text().splitlines()
         kept = [p for p in points if json.loads(p)["reason"] == "kept"]

@@ -133,6 +133,8 @@ def main(argv=None) -> int:
     ap.add_argument("--kind-screen", type=int, default=10, help="candidates of each kind the editor pre-screens per round (default 10)")
     ap.add_argument("--max-screen", type=int, default=200, help="candidates the editor pre-screens per round at most (default 200)")
     ap.add_argument("--quota", type=int, default=1, help="passing candidates of each kind the editor compares per round (default 1)")
+    ap.add_argument("--unsafe-rank", type=int, help="ranks a candidate that changes a decision of a successful focus episode is demoted by (default: the editor's)")
+    ap.add_argument("--per-rule", type=int, default=1, choices=(0, 1), help="guard edits and priority moves: quota per rule (1, default) or per kind (0)")
     ap.add_argument("--max-wall", type=float, help="stop drawing new faults after this many seconds")
     ap.add_argument("--rounds", type=int, default=40, help="proposals per fault (default 40)")
     ap.add_argument("--max-accepted", type=int, default=10)
@@ -203,7 +205,7 @@ def main(argv=None) -> int:
         "domain": args.domain, "kb": KBS[args.domain], "fault_seed": args.seed, "editor_seed": args.editor_seed,
         "banks": {"focus": focus.name, "protect": protect.name, "heldout": heldout.name},
         "unmutated": {"focus": [f0.solved, f0.total], "protect": [p0.solved, p0.total], "heldout": [h0.solved, h0.total], "recorded_focus_decisions": screen.n_states},
-        "budget": {"rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "max_screen": args.max_screen, "early_stop": not args.no_early_stop},
+        "budget": {"rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "max_screen": args.max_screen, "unsafe_rank": args.unsafe_rank, "per_rule": args.per_rule, "early_stop": not args.no_early_stop},
         "stopped_early_by_wall_cap": stopped_early,
         "table": table, "faults": rows, "wall_s": round(time.perf_counter() - t_all, 1),
     }
@@ -299,7 +301,8 @@ def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, wo
     fdir.mkdir(parents=True, exist_ok=True)
     start = fdir / "faulty.kb"
     start.write_text(format_kb(kb), encoding="utf-8")
-    editor = SearchEditor(args.editor_seed, max_sites=args.max_sites, kind_screen=args.kind_screen, quota=args.quota, max_screen=args.max_screen)
+    extra = {} if args.unsafe_rank is None else {"unsafe_rank": args.unsafe_rank}
+    editor = SearchEditor(args.editor_seed, max_sites=args.max_sites, kind_screen=args.kind_screen, quota=args.quota, max_screen=args.max_screen, per_rule=args.per_rule, **extra)
     fb, pb, hb = rebank(focus, dom), rebank(protect, dom), rebank(heldout, dom)
     with open(fdir / "evolve.log", "w") as out:
         res = evolve(

@@ -9,11 +9,21 @@ a candidate is applied (pure, type-checked) and the failure states are decided a
 with it; a candidate that changes the decision at no failure point (status, action, the
 primitive calls with their arguments, the fields carried over) is skipped without a
 rollout. Of the candidates that pass (at most ``quota`` of each kind, screening at most
-``kind_screen`` of each kind, and for threshold moves ``quota`` and two screened values per
-threshold; when none passes, 4x and then 16x as many, at most ``max_screen`` in all), the one
-of the lowest rank with the best score is proposed: failed episodes whose decision it changes,
-minus earlier decisions that made progress (``progress`` points) whose action it changes too
-(ties: evidence order); the gate decides. Each rejection by the gate demotes that kind of edit
+``kind_screen`` of each kind; for threshold moves ``quota`` and two screened values per
+threshold; for guard edits and priority moves ``quota`` and ``kind_screen`` per rule, at most
+``KIND_CAP`` x ``kind_screen`` of the kind; when none passes, 4x and then 16x as many, at most
+``max_screen`` in all), the one of the lowest rank with the best score is proposed.
+
+The score of a passing candidate: failed episodes whose decision it changes at the sites
+(ties: more failed episodes changed at any failure point of the evidence), minus earlier decisions that made
+progress (``progress`` points) whose action it changes, minus ``LOST_WEIGHT`` x the
+successful focus episodes whose action it changes at a ``kept`` point (a state of a
+successful episode of the same bank; the environments are deterministic per seed, so a
+candidate that decides the same on every state of a successful episode provably still
+solves it). A candidate that changes any kept decision is unsafe: a safe candidate wins over
+an unsafe one of the same rank (``unsafe_rank`` > 0 demotes unsafe ones by that many ranks;
+``safe_quota`` lets only safe candidates use their kind's quota: both measured worse on the
+kitchen train banks, off by default). Ties: evidence order. The gate decides. Each rejection by the gate demotes that kind of edit
 by two ranks, except a rejected threshold move, which is first followed by the smaller move the
 same way (bisection, once per threshold, direction and KB); an accepted edit halves the
 demotions, and an accepted threshold move is continued the same way first. Screen results are
@@ -42,8 +52,9 @@ from .quick import outcome
 
 MAX_SCREEN = 600
 #: ranks a candidate that changes a decision of a successful focus episode (a ``kept`` point)
-#: is demoted by: a safe candidate wins over an unsafe one of the same rank and of the rank below
-UNSAFE_RANK = 1
+#: is demoted by (0: a safe candidate wins over an unsafe one of the same rank only; 1: also over
+#: one of the rank below). 0 since delete_rule-016 (kitchen, train banks) took 13 proposals with 1, 11 with 0
+UNSAFE_RANK = 0
 #: weight of a successful episode whose action changes at a kept point ("may be lost") in the score
 LOST_WEIGHT = 2
 #: kinds whose quota and screening limit are per rule (with ``per_rule``); thresholds are per threshold
@@ -57,7 +68,7 @@ PENALTY = 2
 class SearchEditor(Editor):
     name = "search"
 
-    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 1):
+    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 1, safe_quota: int = 0):
         super().__init__()
         if max_screen < 1 or max_sites < 1:
             raise EditorError("search editor: max_screen and max_sites must be positive")
@@ -76,6 +87,8 @@ class SearchEditor(Editor):
         self.unsafe_rank = unsafe_rank
         #: guard edits and priority moves: quota and screening limit per rule (1) or per kind (0)
         self.per_rule = per_rule
+        #: the quota counts safe candidates only (an unsafe one does not end its kind's screening)
+        self.safe_quota = safe_quota
         self._tried: set[tuple[str, str]] = set()
         self._screen_cache: dict[tuple[str, str], tuple] = {}
         #: kinds of edit the gate rejected since the last acceptance (each rejection demotes the kind one rank)
@@ -179,8 +192,8 @@ class SearchEditor(Editor):
                         continue
                 else:
                     qk, lim = c.kind, limit
-                # the quota counts safe candidates: an unsafe one (it changes a decision of a
-                # successful episode) does not end the screening of its kind (a safe one may follow)
+                # with safe_quota the quota counts safe candidates only: an unsafe one (it changes a
+                # decision of a successful episode) does not end the screening of its kind
                 if passed.get(qk, 0) >= self.quota or screened.get(qk, 0) >= lim:
                     continue
                 if key in self._screen_cache:
@@ -199,27 +212,28 @@ class SearchEditor(Editor):
                     row["no_change"] += 1
                     self._tried.add(key)
                 else:
-                    if moved:
+                    if moved and self.safe_quota:
                         if passed.get((qk, "unsafe"), 0) >= self.quota:
                             continue
                         passed[(qk, "unsafe")] = passed.get((qk, "unsafe"), 0) + 1
                     else:
                         passed[qk] = passed.get(qk, 0) + 1
-                    # failed episodes whose decision changes at a site or at another failure point
-                    episodes = len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"} | more)
+                    site_eps = {sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"}
+                    episodes = len(site_eps)
                     # a decision that made progress is harmed when its action changes (not only its arguments)
                     harmed = sum(1 for i in acted if sites[i].point.reason == "progress")
                     # a successful episode whose action changes at a kept point may be lost; a
                     # candidate that changes no kept decision at all provably keeps every one (safe)
                     unsafe = 1 if moved else 0
                     rank = c.rank + self._penalty.get(c.kind, 0) + self.unsafe_rank * unsafe
-                    passing.append((rank, unsafe, LOST_WEIGHT * len(lost) + harmed - episodes, idx, c, changed, moved, lost, more))
+                    # ties: more failed episodes changed at any failure point of the evidence first
+                    passing.append((rank, unsafe, LOST_WEIGHT * len(lost) + harmed - episodes, -len(site_eps | more), idx, c, changed, moved, lost, more))
             if passing:
                 break
         row["wall_s"] = round(time.perf_counter() - t0, 3)
         if not passing:
             return None
-        _rank, _unsafe, _score, _idx, c, changed, moved, lost, more = min(passing, key=lambda t: t[:4])
+        _rank, _unsafe, _score, _all, _idx, c, changed, moved, lost, more = min(passing, key=lambda t: t[:5])
         _neg = -len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"} | more)
         self._last_kind = c.kind
         if c.kind == "threshold":
@@ -367,7 +381,7 @@ def parse_spec(arg: str) -> SearchEditor:
     opts: dict[str, int] = {}
     for part in filter(None, (p.strip() for p in arg.split(","))):
         k, eq, v = part.partition("=")
-        if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen", "unsafe_rank", "per_rule"):
+        if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen", "unsafe_rank", "per_rule", "safe_quota"):
             raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N, quota=N, kind_screen=N, unsafe_rank=N, per_rule=0|1")
         try:
             opts[k] = int(v)
