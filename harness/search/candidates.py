@@ -141,8 +141,25 @@ def _trace_keys(node, out: set[str]) -> None:
         _trace_keys(c, out)
 
 
+@dataclass(frozen=True)
+class MonitorView:
+    """A monitor seen as a rule for guard and priority edits: its trigger is the guard
+    (``modify_rule_guard`` replaces it), its recovery action the action (none when it recovers
+    through a rule: the trigger then binds no action variable)."""
+
+    key: str
+    name: str
+    guard: tuple
+    action: ir.Action
+    priority: int
+
+
 def _editable(kb: ir.KB, key: str | None):
+    """The rule, recovery rule or monitor (as a :class:`MonitorView`) named by ``key``."""
     e = kb.get(key) if key else None
+    if isinstance(e, ir.Monitor):
+        action = e.recover_action if e.recover_action is not None else ir.Action(str(e.recover_rule).lower(), ())
+        return MonitorView(e.key, e.name, tuple(e.trigger), action, e.effective_priority)
     return e if isinstance(e, (ir.Rule, ir.Recovery)) else None
 
 
