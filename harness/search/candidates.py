@@ -219,6 +219,12 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     for s in sites:
         out += _priority_moves(kb, s)
 
+    # clause edits of the derived relations those decisions depend on (rank 0 when no rule
+    # fires at some failure point: the fault is in what the guards read; else 2; :mod:`.clauses`)
+    from .clauses import clause_edits  # it imports this module's helpers
+
+    out += clause_edits(kb, [e for _d, e in reach], sig, 0 if any(s.decision.status == "none" for s in sites) else 2)
+
     # rank 1: literals added to the winner; rank 2: other literals of blocked rules dropped, other thresholds
     for w in winners:
         out += _literal_adds(kb, w, sig)[:MAX_LITERAL_ADDS]
