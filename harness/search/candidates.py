@@ -23,6 +23,10 @@ ranks (lower first); within a rank, in the order the evidence names them:
 4. new L4 rules: an operator's action, a guard of one literal binding every parameter,
    slotted just above the rule that fired;
 5. the same with a second connected literal; adjacent L7 steps swapped.
+
+Clause edits of the L0/L1 relations the failing decisions depend on (a literal added or
+dropped, a carry-over clause dropped; :mod:`.clauses`) come last in rank 0 when no rule
+fires at some failure point, else last in rank 2.
 """
 
 from __future__ import annotations
@@ -219,12 +223,6 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     for s in sites:
         out += _priority_moves(kb, s)
 
-    # clause edits of the derived relations those decisions depend on (rank 0 when no rule
-    # fires at some failure point: the fault is in what the guards read; else 2; :mod:`.clauses`)
-    from .clauses import clause_edits  # it imports this module's helpers
-
-    out += clause_edits(kb, [e for _d, e in reach], sig, 0 if any(s.decision.status == "none" for s in sites) else 2)
-
     # rank 1: literals added to the winner; rank 2: other literals of blocked rules dropped, other thresholds
     for w in winners:
         out += _literal_adds(kb, w, sig)[:MAX_LITERAL_ADDS]
@@ -235,6 +233,13 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     for e in kb.entries:  # comparisons of the other derived predicates
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field") and e.key not in mentioned_keys and e not in deeper:
             out += _pred_cmp_inversions(e, 2)
+
+    # clause edits of the derived relations those decisions depend on, after the other edits
+    # of their rank: rank 0 when no rule fires at some failure point (the fault is in what the
+    # guards read), else 2 (:mod:`.clauses`)
+    from .clauses import clause_edits  # it imports this module's helpers
+
+    out += clause_edits(kb, [e for _d, e in reach], sig, 0 if any(s.decision.status == "none" for s in sites) else 2)
 
     # rank 3: monitors
     out += _monitors(kb, sites, sig, thresholds)
