@@ -69,8 +69,22 @@ def test_clause_edits_are_generated_for_the_relations_the_site_depends_on():
     # relation itself, or a literal that is already there
     assert not any("add want" in n or "add not want" in n or "add gone" in n for n in notes)
     assert not any("add refused(I) to clause 1 of gone" in n for n in notes)
-    # rank 0 because no rule fires at the site
-    assert all(c.rank in (0, 1) for c in edits)
+    # gone holds where no rule fires and `want` reads it under `not`: its edits rank 0 (the
+    # carry-over drop 1); the L1 predicate's edits come late (rank LATE)
+    assert {c.rank for c in edits if c.diff["key"] == "L0.field.gone"} == {0, 1}
+    assert {c.rank for c in edits if c.diff["key"] == "L1.pred.want"} == {clauses.LATE}
+
+
+def test_clause_edits_come_late_when_a_rule_fires():
+    kb = kb_from_text(KB, "tiny.kb")
+    facts = (("seen", "a"), ("seen", "b"))
+    prev = (("gone", "a"),)
+    st = State.of(facts, prev)
+    d = Engine(check(kb)).decide(st, why_not=True)
+    assert d.status == "action" and d.action == "fetch(b)"
+    point = FailurePoint("e", "t", 3, "last", d.status, d.rule_key, d.action, facts, prev)
+    edits = [c for c in generate(kb, [Site(point, d)]) if c.kind.startswith("clause_")]
+    assert edits and {c.rank for c in edits} <= {clauses.LATE, clauses.LATE + 1}
 
 
 def test_clause_edits_are_deterministic_and_capped(monkeypatch):

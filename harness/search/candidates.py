@@ -25,8 +25,9 @@ ranks (lower first); within a rank, in the order the evidence names them:
 5. the same with a second connected literal; adjacent L7 steps swapped.
 
 Clause edits of the L0/L1 relations the failing decisions depend on (a literal added or
-dropped, a carry-over clause dropped; :mod:`.clauses`) come last in rank 0 when no rule
-fires at some failure point, else last in rank 2.
+dropped, a carry-over clause dropped; :mod:`.clauses`): last in rank 0 for an L0 field that
+holds at a failure point where no rule fires and is read under ``not`` (a belief that blocks
+every rule by holding), else in rank 4.
 """
 
 from __future__ import annotations
@@ -234,12 +235,11 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field") and e.key not in mentioned_keys and e not in deeper:
             out += _pred_cmp_inversions(e, 2)
 
-    # clause edits of the derived relations those decisions depend on, after the other edits
-    # of their rank: rank 0 when no rule fires at some failure point (the fault is in what the
-    # guards read), else 2 (:mod:`.clauses`)
+    # clause edits of the derived relations those decisions depend on: rank 0 for a field that
+    # holds where no rule fires and blocks a derivation by holding, else rank 4 (:mod:`.clauses`)
     from .clauses import clause_edits  # it imports this module's helpers
 
-    out += clause_edits(kb, [e for _d, e in reach], sig, 0 if any(s.decision.status == "none" for s in sites) else 2)
+    out += clause_edits(kb, [e for _d, e in reach], sig, sites)
 
     # rank 3: monitors
     out += _monitors(kb, sites, sig, thresholds)

@@ -38,6 +38,8 @@ PER_RELATION = 16
 MAX_CLAUSE_EDITS = 96
 #: literal additions per clause
 PER_CLAUSE_ADDS = 8
+#: the rank of the clause edits of relations the evidence does not single out
+LATE = 4
 EDITABLE = ("field", "ground", "pred")
 BELOW = {"L0": ("L0", "L2", "S0"), "L1": ("L1", "L0", "L2", "S0")}
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -162,14 +164,30 @@ def order_relations(relations: list) -> list:
     return sorted(dict.fromkeys(editable), key=lambda e: (e.layer != "L0", e.name not in neg))
 
 
-def clause_edits(kb: ir.KB, relations: list, sig: dict, rank: int) -> list[Candidate]:
+def blocking_beliefs(relations: list, sites: list) -> set[str]:
+    """L0 fields that block a failing decision by holding: read under ``not`` (same step) by
+    ``relations`` and holding at a failure point where no rule fires (the fields the decision
+    there persists)."""
+    neg = _negated_names(relations)
+    fields = {e.name for e in relations if isinstance(e, ir.Relation) and e.kind == "field"}
+    held = {f[0] for s in sites if s.point.reason != "progress" and s.decision.status == "none" for f in s.decision.fields}
+    return neg & fields & held
+
+
+def clause_edits(kb: ir.KB, relations: list, sig: dict, sites: list) -> list[Candidate]:
     """Clause edits of ``relations`` (what the failing decisions depend on, nearest first; see
     :func:`order_relations`): at most PER_RELATION each, relation after relation, at most
-    MAX_CLAUSE_EDITS in all."""
+    MAX_CLAUSE_EDITS in all. Those of a :func:`blocking_beliefs` field rank 0 (first: the
+    evidence names the belief that stops every rule); the others rank LATE (after the rules'
+    own edits, the derived rules and the monitors: they are many, and a rejection demotes one
+    relation only)."""
     deps, layers = _depends_on(kb), _layers(kb)
+    blocking = blocking_beliefs(relations, sites)
+    ordered = order_relations(relations)
+    ordered = [e for e in ordered if e.name in blocking] + [e for e in ordered if e.name not in blocking]
     out: list[Candidate] = []
-    for e in order_relations(relations):
-        out += relation_edits(kb, e, sig, rank, deps, layers)[:PER_RELATION]
+    for e in ordered:
+        out += relation_edits(kb, e, sig, 0 if e.name in blocking else LATE, deps, layers)[:PER_RELATION]
         if len(out) >= MAX_CLAUSE_EDITS:
             break
     return out[:MAX_CLAUSE_EDITS]
