@@ -54,7 +54,7 @@ def _site():
 def test_clause_edits_are_generated_for_the_relations_the_site_depends_on():
     kb, _st, site = _site()
     cands = generate(kb, [site])
-    edits = [c for c in cands if c.kind.startswith("clause_")]
+    edits = [c for c in cands if c.kind.startswith("clause")]
     notes = [c.diff["rationale"] for c in edits]
     # L0 first (the belief state), a literal added to the field's first clause, then the
     # carry-over clause dropped one rank later; the L1 predicate after
@@ -72,7 +72,7 @@ def test_clause_edits_are_generated_for_the_relations_the_site_depends_on():
     # gone holds where no rule fires and `want` reads it under `not`: its edits rank 0 (the
     # carry-over drop 1); the L1 predicate's edits come late (rank LATE)
     assert {c.rank for c in edits if c.diff["key"] == "L0.field.gone"} == {0, 1}
-    assert {c.rank for c in edits if c.diff["key"] == "L1.pred.want"} == {clauses.LATE}
+    assert {(c.rank, c.kind) for c in edits if c.diff["key"] == "L1.pred.want"} == {(clauses.LATE, "clause")}
 
 
 def test_clause_edits_come_late_when_a_rule_fires():
@@ -83,8 +83,8 @@ def test_clause_edits_come_late_when_a_rule_fires():
     d = Engine(check(kb)).decide(st, why_not=True)
     assert d.status == "action" and d.action == "fetch(b)"
     point = FailurePoint("e", "t", 3, "last", d.status, d.rule_key, d.action, facts, prev)
-    edits = [c for c in generate(kb, [Site(point, d)]) if c.kind.startswith("clause_")]
-    assert edits and {c.rank for c in edits} <= {clauses.LATE, clauses.LATE + 1}
+    edits = [c for c in generate(kb, [Site(point, d)]) if c.kind.startswith("clause")]
+    assert edits and {c.rank for c in edits} <= {clauses.LATE, clauses.LATE + 1} and {c.kind for c in edits} == {"clause"}
 
 
 def test_clause_edits_are_deterministic_and_capped(monkeypatch):
@@ -92,7 +92,7 @@ def test_clause_edits_are_deterministic_and_capped(monkeypatch):
     first = [c.digest() for c in generate(kb, [site])]
     assert first == [c.digest() for c in generate(kb, [site])]
     monkeypatch.setattr(clauses, "MAX_CLAUSE_EDITS", 2)
-    assert sum(c.kind.startswith("clause_") for c in generate(kb, [site])) == 2
+    assert sum(c.kind.startswith("clause") for c in generate(kb, [site])) == 2
 
 
 def test_the_screen_passes_a_clause_edit_that_unblocks_the_site():
@@ -100,7 +100,7 @@ def test_the_screen_passes_a_clause_edit_that_unblocks_the_site():
     base = Engine(check(kb))
     before = [outcome(base, st)]
     ed = SearchEditor(0)
-    by_note = {c.diff["rationale"]: c for c in generate(kb, [site]) if c.kind.startswith("clause_")}
+    by_note = {c.diff["rationale"]: c for c in generate(kb, [site]) if c.kind.startswith("clause")}
     # the refusal of `a` is no longer remembered: `a` is fetched again
     assert ed.prescreen(kb, by_note["search editor: drop the carry-over clause gone(I) :- prev gone(I). of gone"], [st], before) == [0]
     # known(a) does not hold: with it added, gone(a) is not derived from the refusal, but the

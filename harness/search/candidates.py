@@ -27,7 +27,7 @@ ranks (lower first); within a rank, in the order the evidence names them:
 Clause edits of the L0/L1 relations the failing decisions depend on (a literal added or
 dropped, a carry-over clause dropped; :mod:`.clauses`): last in rank 0 for an L0 field that
 holds at a failure point where no rule fires and is read under ``not`` (a belief that blocks
-every rule by holding), else in rank 4.
+every rule by holding), else in rank 5.
 """
 
 from __future__ import annotations
@@ -236,7 +236,7 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
             out += _pred_cmp_inversions(e, 2)
 
     # clause edits of the derived relations those decisions depend on: rank 0 for a field that
-    # holds where no rule fires and blocks a derivation by holding, else rank 4 (:mod:`.clauses`)
+    # holds where no rule fires and blocks a derivation by holding, else rank 5 (:mod:`.clauses`)
     from .clauses import clause_edits  # it imports this module's helpers
 
     out += clause_edits(kb, [e for _d, e in reach], sig, sites)

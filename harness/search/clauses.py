@@ -17,10 +17,13 @@ such a relation (``modify_predicate``, the payload the whole entry's DSL):
 
 Relations come in the order of :func:`order_relations`; within a relation, literal
 additions (of each clause positive first, over the clause's own layer first), then literal
-drops, then carry-over clauses dropped (one rank later). The kind of an edit names its relation (``clause_drop:f``, ``clause_add:f``): the
-editor's per-kind screening limit and quota then reach every relation, not only the first
-few, and a rejection by the gate demotes the edits of that relation only. A cap bounds what one
-relation and all of them contribute, so generating and screening them stays cheap: literal additions to L1 clauses were once removed from the
+drops, then carry-over clauses dropped (one rank later). The edits of a field that blocks
+every rule by holding (:func:`blocking_beliefs`) rank 0 and their kind names the relation
+(``clause_add:f``, ``clause_drop:f``: the editor's per-kind screening limit and quota reach
+it whatever comes before it); every other clause edit ranks last and shares the kind
+``clause`` (a rejection by the gate demotes them all, so their many relations do not crowd
+the rounds). A cap bounds what one relation and all of them contribute, so generating and
+screening them stays cheap: literal additions to L1 clauses were once removed from the
 editor because their thousands of candidates crowded the screen.
 """
 
@@ -39,7 +42,7 @@ MAX_CLAUSE_EDITS = 96
 #: literal additions per clause
 PER_CLAUSE_ADDS = 8
 #: the rank of the clause edits of relations the evidence does not single out
-LATE = 4
+LATE = 5
 EDITABLE = ("field", "ground", "pred")
 BELOW = {"L0": ("L0", "L2", "S0"), "L1": ("L1", "L0", "L2", "S0")}
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -178,16 +181,19 @@ def clause_edits(kb: ir.KB, relations: list, sig: dict, sites: list) -> list[Can
     """Clause edits of ``relations`` (what the failing decisions depend on, nearest first; see
     :func:`order_relations`): at most PER_RELATION each, relation after relation, at most
     MAX_CLAUSE_EDITS in all. Those of a :func:`blocking_beliefs` field rank 0 (first: the
-    evidence names the belief that stops every rule); the others rank LATE (after the rules'
-    own edits, the derived rules and the monitors: they are many, and a rejection demotes one
-    relation only)."""
+    evidence names the belief that stops every rule), of a kind per relation; the others rank
+    LATE (after every other edit) and share the kind ``clause``, so that one rejection by the
+    gate demotes them all and they do not take the rounds of the other edits."""
     deps, layers = _depends_on(kb), _layers(kb)
     blocking = blocking_beliefs(relations, sites)
     ordered = order_relations(relations)
     ordered = [e for e in ordered if e.name in blocking] + [e for e in ordered if e.name not in blocking]
     out: list[Candidate] = []
     for e in ordered:
-        out += relation_edits(kb, e, sig, 0 if e.name in blocking else LATE, deps, layers)[:PER_RELATION]
+        edits = relation_edits(kb, e, sig, 0 if e.name in blocking else LATE, deps, layers)[:PER_RELATION]
+        if e.name not in blocking:  # one kind for all of them: one rejection demotes them all
+            edits = [replace(c, kind="clause") for c in edits]
+        out += edits
         if len(out) >= MAX_CLAUSE_EDITS:
             break
     return out[:MAX_CLAUSE_EDITS]
