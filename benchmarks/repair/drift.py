@@ -548,14 +548,14 @@ class AlfworldDriftGame:
 
 def _alfworld_domain(base_name: str, drift: str):
     from kintsugi.domains.alfworld import DOMAIN as Base
-    from kintsugi.domains.alfworld.env import AlfworldEnv, load_game
+    from kintsugi.domains.alfworld.env import AlfworldEnv, open_game
 
     _alfworld_kind(drift)
 
     class DriftEnv(AlfworldEnv):
         def reset(self):
             if self._env is None:
-                self._env = AlfworldDriftGame(load_game(self.gamefile, self.request_infos, self.horizon), drift)
+                self._env = AlfworldDriftGame(open_game(self.gamefile, self.request_infos, self.horizon), drift)
             return super().reset()
 
     return _drift_domain(Base, base_name, drift, DriftEnv)

@@ -122,6 +122,168 @@ def load_game(gamefile: str | Path, request_infos, horizon: int, extra_wrappers:
         raise DomainError(f"ALFWorld game {path} could not be registered with TextWorld: {exc}") from exc
 
 
+#: Set to ``0`` to play every episode on a freshly loaded game (no :class:`GameCache`).
+CACHE_ENV = "KINTSUGI_ALFWORLD_CACHE"
+#: Trie nodes kept per game, and games kept per process (least recently used dropped first).
+CACHE_NODES = 50_000
+CACHE_GAMES = 64
+
+
+def _infos_copy(infos: dict[str, Any]) -> dict[str, Any]:
+    return {k: (list(v) if isinstance(v, list) else v) for k, v in infos.items()}
+
+
+class _Node:
+    __slots__ = ("reply", "children")
+
+    def __init__(self, reply):
+        self.reply = reply  # reset: (obs, infos); step: (obs, score, done, infos)
+        self.children: dict[str, _Node] = {}
+
+
+class GameCache:
+    """One loaded ALFWorld game, replayed for many episodes within one process.
+
+    A TextWorld-PDDL game is deterministic: what ``reset`` and ``step`` return depends only
+    on the commands sent since the reset (the grammar always takes the first applicable
+    production, fast-downward's state is the game's own copy of the library). So the
+    replies are kept in a trie keyed by the command sequence: an episode that sends
+    commands already seen from the reset gets the recorded replies without touching the
+    engine, and only a new command is played, on one live env per game that is brought to
+    the episode's position first (reset and the episode's earlier commands replayed, unless
+    it is already there). Loading the game (parsing the PDDL and the grammar) happens once.
+    Replies are copied out, so callers cannot change the record.
+    """
+
+    def __init__(self, gamefile: str, request_infos, horizon: int):
+        self.gamefile, self.request_infos, self.horizon = gamefile, request_infos, horizon
+        self._live = None
+        self._live_path: list[str] | None = None  # commands the live env got since its reset
+        self._root: _Node | None = None
+        self.nodes = 0
+        self.played = 0  # engine steps (replayed ones included)
+        self.resets = 0  # engine resets
+
+    def _env(self):
+        if self._live is None:
+            self._live = load_game(self.gamefile, self.request_infos, self.horizon)
+        return self._live
+
+    def _reset_live(self):
+        env = self._env()
+        with preserve_argv():
+            obs, infos = env.reset()
+        self.resets += 1
+        self._live_path = []
+        return obs, infos
+
+    def root(self):
+        if self._root is None:
+            obs, infos = self._reset_live()
+            self._root = _Node((obs, _infos_copy(infos)))
+            self.nodes += 1
+        return self._root
+
+    def play(self, node: _Node, path: list[str], command: str) -> _Node:
+        """The child of ``node`` (reached by ``path``) for ``command``, played if new."""
+        child = node.children.get(command)
+        if child is not None:
+            return child
+        env = self._env()
+        if self._live_path != path:
+            self._reset_live()
+            for cmd in path:
+                with preserve_argv():
+                    env.step(cmd)
+                self.played += 1
+                self._live_path.append(cmd)
+        with preserve_argv():
+            obs, score, done, infos = env.step(command)
+        self.played += 1
+        self._live_path.append(command)
+        child = _Node((obs, score, done, _infos_copy(infos)))
+        if self.nodes < CACHE_NODES:
+            node.children[command] = child
+            self.nodes += 1
+        return child
+
+    def close(self) -> None:
+        if self._live is not None:
+            with contextlib.suppress(Exception):
+                self._live.close()
+        self._live, self._live_path = None, None
+
+
+class CachedGame:
+    """One episode's view of a :class:`GameCache`: ``reset``/``step``/``close`` like the gym env."""
+
+    def __init__(self, cache: GameCache):
+        self.cache = cache
+        self.request_infos = cache.request_infos
+        self._node: _Node | None = None
+        self._path: list[str] = []
+
+    def reset(self):
+        self._node = self.cache.root()
+        self._path = []
+        obs, infos = self._node.reply
+        return obs, _infos_copy(infos)
+
+    def step(self, command: str):
+        if self._node is None:
+            raise DomainError("step() before reset()")
+        self._node = self.cache.play(self._node, self._path, command)
+        self._path.append(command)
+        obs, score, done, infos = self._node.reply
+        return obs, score, done, _infos_copy(infos)
+
+    def close(self) -> None:  # the live env stays with its cache
+        self._node = None
+
+
+_GAMES: dict[tuple, GameCache] = {}
+
+
+def cache_enabled() -> bool:
+    import os
+
+    return os.environ.get(CACHE_ENV, "1") not in ("0", "false", "no", "")
+
+
+def clear_game_cache() -> None:
+    """Close every cached game of this process."""
+    for cache in _GAMES.values():
+        cache.close()
+    _GAMES.clear()
+
+
+def cached_game(gamefile: str | Path, request_infos, horizon: int) -> CachedGame:
+    """An episode's game: from the process's :class:`GameCache` of this file (its path, size
+    and modification time), these requested infos and this horizon; loaded on first use."""
+    path = Path(gamefile)
+    if not path.is_file():
+        raise DomainError(f"ALFWorld game {path} does not exist")
+    st = path.stat()
+    wanted = tuple((name, repr(getattr(request_infos, name, None))) for name in getattr(request_infos, "__slots__", ()))
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size, wanted or repr(request_infos), int(horizon))
+    cache = _GAMES.pop(key, None)
+    if cache is None:
+        check_game_file(path)
+        cache = GameCache(str(path), request_infos, horizon)
+        cache._env()  # load now: a broken game fails here, before it is kept
+        while len(_GAMES) >= CACHE_GAMES:
+            _GAMES.pop(next(iter(_GAMES))).close()
+    _GAMES[key] = cache  # most recently used last
+    return CachedGame(cache)
+
+
+def open_game(gamefile: str | Path, request_infos, horizon: int):
+    """The gym-like game of one episode: cached (:func:`cached_game`) unless ``KINTSUGI_ALFWORLD_CACHE=0``."""
+    if cache_enabled():
+        return cached_game(gamefile, request_infos, horizon)
+    return load_game(gamefile, request_infos, horizon)
+
+
 class AlfworldEnv:
     """A fresh environment for one ALFWorld episode (see the module docstring)."""
 
@@ -154,7 +316,7 @@ class AlfworldEnv:
     def reset(self) -> Observation:
         t0 = time.perf_counter()
         if self._env is None:
-            self._env = load_game(self.gamefile, self.request_infos, self.horizon)
+            self._env = open_game(self.gamefile, self.request_infos, self.horizon)
         try:
             with preserve_argv():
                 obs, infos = self._env.reset()
