@@ -19,6 +19,7 @@ feedback ("Nothing happens.") is what marks it invalid.
 from __future__ import annotations
 
 import contextlib
+import copy
 import io
 import sys
 import time
@@ -244,6 +245,56 @@ class CachedGame:
 _GAMES: dict[tuple, GameCache] = {}
 
 
+class _MemoRule:
+    """``textworld.logic.Rule`` as the game-text grammar uses it (``parse_conjunctive_query``), memoised."""
+
+    def __init__(self, rule_class):
+        self._rule_class = rule_class
+        self._memo: dict[str, Any] = {}
+
+    def parse_conjunctive_query(self, expr: str):
+        if not cache_enabled():
+            return self._rule_class.parse_conjunctive_query(expr)
+        got = self._memo.get(expr)
+        if got is None:
+            got = self._memo[expr] = self._rule_class.parse_conjunctive_query(expr)
+        return copy.deepcopy(got)
+
+    def __getattr__(self, name: str):
+        return getattr(self._rule_class, name)
+
+
+def memoise_text_grammar() -> None:
+    """Parse each text of TextWorld's game-text grammar once per process.
+
+    Every step re-derives the command text of every applicable action and the feedback,
+    and each derivation parses its template string (and the conditions of the grammar's
+    productions) with a PEG parser: most of a step's time. A parse depends on the string
+    alone, so it is kept and a deep copy handed out (the derivation sets each symbol's
+    context). Idempotent; with ``KINTSUGI_ALFWORLD_CACHE=0`` every parse is done again."""
+    try:
+        from textworld.envs.pddl import textgen
+    except ImportError:  # pragma: no cover - depends on the installation
+        return
+    if getattr(textgen, "_kintsugi_memo", False):
+        return
+    parse = textgen._parse_and_convert
+    memo: dict[tuple, Any] = {}
+
+    def parse_memo(*args, **kwargs):
+        if not cache_enabled() or kwargs.get("trace") or len(args) != 1 or not isinstance(args[0], str):
+            return parse(*args, **kwargs)
+        key = (args[0], tuple(sorted(kwargs.items())))
+        got = memo.get(key)
+        if got is None:
+            got = memo[key] = parse(*args, **kwargs)
+        return copy.deepcopy(got)
+
+    textgen._parse_and_convert = parse_memo
+    textgen.Rule = _MemoRule(textgen.Rule)
+    textgen._kintsugi_memo = True
+
+
 def cache_enabled() -> bool:
     import os
 
@@ -280,6 +331,7 @@ def cached_game(gamefile: str | Path, request_infos, horizon: int) -> CachedGame
 def open_game(gamefile: str | Path, request_infos, horizon: int):
     """The gym-like game of one episode: cached (:func:`cached_game`) unless ``KINTSUGI_ALFWORLD_CACHE=0``."""
     if cache_enabled():
+        memoise_text_grammar()
         return cached_game(gamefile, request_infos, horizon)
     return load_game(gamefile, request_infos, horizon)
 
