@@ -237,6 +237,9 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     out += _derived_rules(kb, sites)
     out += _new_rules(kb, sites, sig)
     out += _step_swaps(kb)
+    from .ontology import mirror_candidates  # rank 4: L2 facts for a constant the ontology does not know
+
+    out += mirror_candidates(kb, sites, {e.key for _d, e in reach})
     out.sort(key=lambda c: c.rank)  # stable: evidence order within a rank
     seen: set[str] = set()
     unique = []
