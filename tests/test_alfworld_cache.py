@@ -63,7 +63,10 @@ def test_cached_episodes_are_the_fresh_ones(monkeypatch):
     assert cached[3] == fresh[0]
     from textworld.envs.pddl import textgen
 
+    import fast_downward
+
     assert textgen._kintsugi_memo  # the cached pass parsed each grammar text once (memoise_text_grammar)
+    assert fast_downward._kintsugi_memo  # and translated the game's PDDL once (memoise_translation)
     (game,) = alf_env._GAMES.values()
     # one load, and the fourth episode was replayed from the record: no engine step, no reset
     assert game.resets == 3  # the first reset, then the two divergences (script 2 at step 2, script 3 at step 3)

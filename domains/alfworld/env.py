@@ -295,6 +295,39 @@ def memoise_text_grammar() -> None:
     textgen._kintsugi_memo = True
 
 
+def memoise_translation() -> None:
+    """Translate each (PDDL domain, problem) to fast-downward's SAS once per process.
+
+    TextWorld's PDDL engine translates the game's problem twice on every load and every
+    reset (``fast_downward.pddl2sas``, plain and optimised): most of the time of a game's
+    first episode, and of every reset the game cache does at a divergence. The translation
+    depends on its arguments alone; the task object it returns is only read (the engine's
+    own copy of the library is loaded from the SAS text each time). Idempotent; with
+    ``KINTSUGI_ALFWORLD_CACHE=0`` every translation is done again."""
+    try:
+        import fast_downward
+    except ImportError:  # pragma: no cover - depends on the installation
+        return
+    if getattr(fast_downward, "_kintsugi_memo", False):
+        return
+    translate = fast_downward.pddl2sas
+    memo: dict[tuple, Any] = {}
+
+    def pddl2sas_memo(domain, problem, verbose=False, optimize=False):
+        if not cache_enabled() or verbose:
+            return translate(domain, problem, verbose=verbose, optimize=optimize)
+        key = (domain, problem, bool(optimize))
+        got = memo.get(key)
+        if got is None:
+            if len(memo) >= 4 * CACHE_GAMES:
+                memo.clear()
+            got = memo[key] = translate(domain, problem, verbose=verbose, optimize=optimize)
+        return got
+
+    fast_downward.pddl2sas = pddl2sas_memo
+    fast_downward._kintsugi_memo = True
+
+
 def cache_enabled() -> bool:
     import os
 
@@ -332,6 +365,7 @@ def open_game(gamefile: str | Path, request_infos, horizon: int):
     """The gym-like game of one episode: cached (:func:`cached_game`) unless ``KINTSUGI_ALFWORLD_CACHE=0``."""
     if cache_enabled():
         memoise_text_grammar()
+        memoise_translation()
         return cached_game(gamefile, request_infos, horizon)
     return load_game(gamefile, request_infos, horizon)
 
