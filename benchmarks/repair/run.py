@@ -44,7 +44,7 @@ import drift as drift_mod  # noqa: E402
 from kintsugi.domain import BankOptions, EpisodeSpec  # noqa: E402
 from kintsugi.gate import load_kb  # noqa: E402
 from kintsugi.harness.loop import evolve  # noqa: E402
-from kintsugi.harness.search import SearchEditor  # noqa: E402
+from kintsugi.harness.search import SearchEditor, ontology  # noqa: E402
 from kintsugi.harness.search.rollout import LocalVerifier  # noqa: E402
 from kintsugi.syntax import format_kb  # noqa: E402
 from kintsugi.syntax import kb_from_text  # noqa: E402
@@ -141,9 +141,12 @@ def main(argv=None) -> int:
     ap.add_argument("--no-early-stop", action="store_true", help="measure every candidate completely (the gate's decisions are the same)")
     ap.add_argument("--tasks", type=int, help="metaworld: only the first N MT10 tasks per bank")
     ap.add_argument("--only", help="comma-separated fault ids (e.g. drop_literal-021,drift-005): run only these (the others are drawn but skipped, not counted)")
+    ap.add_argument("--ontology-rank", type=int, help=f"rank of the editor's L2 ontology candidates (default {ontology.RANK}; lower is screened and proposed earlier)")
     ap.add_argument("--json", help="write the result JSON here (- for stdout)")
     ap.add_argument("--keep", help="keep run directories under this folder")
     args = ap.parse_args(argv)
+    if args.ontology_rank is not None:
+        ontology.RANK = args.ontology_rank
     classes = tuple(c for c in args.classes.split(",") if c)
     t_all = time.perf_counter()
     kb_path = ROOT / KBS[args.domain]
@@ -203,7 +206,7 @@ def main(argv=None) -> int:
         "domain": args.domain, "kb": KBS[args.domain], "fault_seed": args.seed, "editor_seed": args.editor_seed,
         "banks": {"focus": focus.name, "protect": protect.name, "heldout": heldout.name},
         "unmutated": {"focus": [f0.solved, f0.total], "protect": [p0.solved, p0.total], "heldout": [h0.solved, h0.total], "recorded_focus_decisions": screen.n_states},
-        "budget": {"rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "max_screen": args.max_screen, "early_stop": not args.no_early_stop},
+        "budget": {"ontology_rank": ontology.RANK, "rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "max_screen": args.max_screen, "early_stop": not args.no_early_stop},
         "stopped_early_by_wall_cap": stopped_early,
         "table": table, "faults": rows, "wall_s": round(time.perf_counter() - t_all, 1),
     }
