@@ -213,16 +213,19 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     going = [n for n in thresholds if thresholds[n].key in directions]
 
     # rank 0: the blocking literal dropped, comparisons inverted, thresholds of the site moved
+    # a monitor is blocked by its trigger almost everywhere (it is meant to fire rarely): the
+    # edits that make a blocked monitor fire rank 2, after the rules' own
     for r, text in blocked:
         for i, l in enumerate(r.guard):
             if l.dsl() == text or _loose(l.dsl()) == _loose(text):
-                out.append(Candidate(0, "guard_drop", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + r.guard[i + 1 :]), f"drop {l.dsl()} that blocked {r.name}")))
+                out.append(Candidate(2 if isinstance(r, MonitorView) else 0, "guard_drop", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + r.guard[i + 1 :]), f"drop {l.dsl()} that blocked {r.name}")))
     for r in [r for r, _ in blocked] + winners:
+        blocked_monitor = isinstance(r, MonitorView) and r not in winners
         for i in _cmp_lits(r.guard):
             l = r.guard[i]
             for op in _flips(l.op):
                 flipped = ir.Cmp(op, l.left, l.right)
-                out.append(Candidate(0, "cmp_invert", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + (flipped,) + r.guard[i + 1 :]), f"invert {l.dsl()} in {r.name} ({op})")))
+                out.append(Candidate(2 if blocked_monitor else 0, "cmp_invert", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + (flipped,) + r.guard[i + 1 :]), f"invert {l.dsl()} in {r.name} ({op})")))
     for e in mentioned:
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field"):
             out += _pred_cmp_inversions(e)
