@@ -31,7 +31,7 @@ def test_a_blocked_monitor_gets_trigger_edits_that_apply():
     # bad_command is blocked by at(R) (the agent is not at a receptacle): dropping it comes first
     assert ("L5.monitor.bad_command", "nothing_happens, closed_seen(R), not is_open(R)") in payloads
     assert ("L5.monitor.stuck", "stall(N)") in payloads
-    assert {c.rank for c in cands if c.kind in ("guard_drop", "cmp_invert")} == {2}  # after the rules' own edits
+    assert min(c.rank for c in cands if c.kind in ("guard_drop", "cmp_invert")) == 2  # after the rules' own edits
     inv = [c for c in cands if c.kind == "cmp_invert" and c.diff["key"] == "L5.monitor.stuck"]
     assert [c.diff["payload"] for c in inv] == ["stall(N), N < patience", "stall(N), N <= patience"]
     new, _ = apply(kb, parse_diff(inv[0].diff))

@@ -46,6 +46,8 @@ def _flips(op: str) -> list[str]:
     return [NEGATE[op]] + ([REVERSE[op]] if op in REVERSE else [])
 GUARD_KINDS = ("field", "ground", "pred", "relation", "affordance", "raw")
 MAX_LITERAL_ADDS = 160
+#: kinds of edit that also apply to a monitor (as to a rule); on a monitor they rank lower
+MONITOR_EDITS = ("guard_drop", "guard_add", "cmp_invert", "priority")
 MAX_RULES = 200
 
 
@@ -213,19 +215,17 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     going = [n for n in thresholds if thresholds[n].key in directions]
 
     # rank 0: the blocking literal dropped, comparisons inverted, thresholds of the site moved
-    # a monitor is blocked by its trigger almost everywhere (it is meant to fire rarely): the
-    # edits that make a blocked monitor fire rank 2, after the rules' own
+    # (a monitor is blocked by its trigger almost everywhere: its edits rank lower, see the end)
     for r, text in blocked:
         for i, l in enumerate(r.guard):
             if l.dsl() == text or _loose(l.dsl()) == _loose(text):
-                out.append(Candidate(2 if isinstance(r, MonitorView) else 0, "guard_drop", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + r.guard[i + 1 :]), f"drop {l.dsl()} that blocked {r.name}")))
+                out.append(Candidate(0, "guard_drop", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + r.guard[i + 1 :]), f"drop {l.dsl()} that blocked {r.name}")))
     for r in [r for r, _ in blocked] + winners:
-        blocked_monitor = isinstance(r, MonitorView) and r not in winners
         for i in _cmp_lits(r.guard):
             l = r.guard[i]
             for op in _flips(l.op):
                 flipped = ir.Cmp(op, l.left, l.right)
-                out.append(Candidate(2 if blocked_monitor else 0, "cmp_invert", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + (flipped,) + r.guard[i + 1 :]), f"invert {l.dsl()} in {r.name} ({op})")))
+                out.append(Candidate(0, "cmp_invert", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + (flipped,) + r.guard[i + 1 :]), f"invert {l.dsl()} in {r.name} ({op})")))
     for e in mentioned:
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field"):
             out += _pred_cmp_inversions(e)
@@ -257,6 +257,8 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     out += _derived_rules(kb, sites)
     out += _new_rules(kb, sites, sig)
     out += _step_swaps(kb)
+    # a monitor's own edits (its trigger, its priority) come after the rules' edits of their rank
+    out = [replace(c, rank=max(c.rank + 1, 2)) if c.diff["key"].startswith("L5.monitor.") and c.kind in MONITOR_EDITS else c for c in out]
     out.sort(key=lambda c: c.rank)  # stable: evidence order within a rank
     seen: set[str] = set()
     unique = []
