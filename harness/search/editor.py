@@ -10,7 +10,8 @@ with it; a candidate that changes the decision at no failure point (status, acti
 primitive calls with their arguments, the fields carried over) is skipped without a
 rollout. Of the candidates that pass (at most ``quota`` of each kind, screening at most
 ``kind_screen`` of each kind; for threshold moves ``quota`` and two screened values per
-threshold; for guard edits and priority moves ``quota`` and ``kind_screen`` per rule, at most
+threshold; with ``per_rule`` (on in the repair benchmark, off by default) for guard edits
+and priority moves ``quota`` and ``kind_screen`` per rule, at most
 ``KIND_CAP`` x ``kind_screen`` of the kind; when none passes, 4x and then 16x as many, at most
 ``max_screen`` in all), the one of the lowest rank with the best score is proposed.
 
@@ -68,7 +69,7 @@ PENALTY = 2
 class SearchEditor(Editor):
     name = "search"
 
-    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 1, safe_quota: int = 0):
+    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 0, safe_quota: int = 0):
         super().__init__()
         if max_screen < 1 or max_sites < 1:
             raise EditorError("search editor: max_screen and max_sites must be positive")
@@ -85,7 +86,10 @@ class SearchEditor(Editor):
         self.kind_screen = kind_screen
         #: ranks an unsafe candidate (one that changes a decision of a successful episode) is demoted by
         self.unsafe_rank = unsafe_rank
-        #: guard edits and priority moves: quota and screening limit per rule (1) or per kind (0)
+        #: guard edits and priority moves: quota and screening limit per rule (1) or per kind (0).
+        #: Off by default: with the defaults (quota 2, kind_screen 40) it lost the CLI repair of a
+        #: kitchen DepositAtGoal/GoToTarget swap in 4 rounds (tests/test_repair_cli.py); the repair
+        #: benchmark turns it on (--per-rule 1, measured: kitchen 13/22 against 11/22)
         self.per_rule = per_rule
         #: the quota counts safe candidates only (an unsafe one does not end its kind's screening)
         self.safe_quota = safe_quota
