@@ -58,7 +58,7 @@ def test_clause_edits_are_generated_for_the_relations_the_site_depends_on():
     notes = [c.diff["rationale"] for c in edits]
     # L0 first (the belief state), a literal added to the field's first clause, then the
     # carry-over clause dropped one rank later; the L1 predicate after
-    assert edits[0].diff["key"] == "L0.field.gone" and edits[0].kind == "clause_add:gone"
+    assert edits[0].diff["key"] == "L0.field.gone" and edits[0].kind == "clause_belief"
     assert "search editor: add known(I) to clause 1 of gone" in notes
     assert "search editor: add not known(I) to clause 1 of gone" in notes
     carry = [c for c in edits if "carry-over" in c.diff["rationale"]]

@@ -18,11 +18,10 @@ such a relation (``modify_predicate``, the payload the whole entry's DSL):
 Relations come in the order of :func:`order_relations`; within a relation, literal
 additions (of each clause positive first, over the clause's own layer first), then literal
 drops, then carry-over clauses dropped (one rank later). The edits of a field that blocks
-every rule by holding (:func:`blocking_beliefs`) rank 0 and their kind names the relation
-(``clause_add:f``, ``clause_drop:f``: the editor's per-kind screening limit and quota reach
-it whatever comes before it); every other clause edit ranks last and shares the kind
-``clause`` (a rejection by the gate demotes them all, so their many relations do not crowd
-the rounds). A cap bounds what one relation and all of them contribute, so generating and
+every rule by holding (:func:`blocking_beliefs`) rank 0 and share the kind
+``clause_belief``; every other clause edit ranks last and shares the kind ``clause`` (a
+rejection by the gate demotes a whole group, so their many relations do not crowd the
+rounds). A cap bounds what one relation and all of them contribute, so generating and
 screening them stays cheap: literal additions to L1 clauses were once removed from the
 editor because their thousands of candidates crowded the screen.
 """
@@ -181,9 +180,11 @@ def clause_edits(kb: ir.KB, relations: list, sig: dict, sites: list) -> list[Can
     """Clause edits of ``relations`` (what the failing decisions depend on, nearest first; see
     :func:`order_relations`): at most PER_RELATION each, relation after relation, at most
     MAX_CLAUSE_EDITS in all. Those of a :func:`blocking_beliefs` field rank 0 (first: the
-    evidence names the belief that stops every rule), of a kind per relation; the others rank
-    LATE (after every other edit) and share the kind ``clause``, so that one rejection by the
-    gate demotes them all and they do not take the rounds of the other edits."""
+    evidence names the belief that stops every rule) and share the kind ``clause_belief``; the
+    others rank LATE (after every other edit) and share the kind ``clause``. One rejection by
+    the gate demotes a whole group, so they do not take the rounds of the other edits (with a
+    kind per blocking relation, kitchen's `at`, `is_open` and `visited` took 9 of the 18
+    proposals of `delete_rule-016`, a deleted `OpenHere`, and its repair was lost)."""
     deps, layers = _depends_on(kb), _layers(kb)
     blocking = blocking_beliefs(relations, sites)
     ordered = order_relations(relations)
@@ -191,8 +192,8 @@ def clause_edits(kb: ir.KB, relations: list, sig: dict, sites: list) -> list[Can
     out: list[Candidate] = []
     for e in ordered:
         edits = relation_edits(kb, e, sig, 0 if e.name in blocking else LATE, deps, layers)[:PER_RELATION]
-        if e.name not in blocking:  # one kind for all of them: one rejection demotes them all
-            edits = [replace(c, kind="clause") for c in edits]
+        # one kind for each group, so that one rejection by the gate demotes the whole group
+        edits = [replace(c, kind="clause_belief" if e.name in blocking else "clause") for c in edits]
         out += edits
         if len(out) >= MAX_CLAUSE_EDITS:
             break
