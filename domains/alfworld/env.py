@@ -284,15 +284,21 @@ def memoise_text_grammar() -> None:
     def parse_memo(*args, **kwargs):
         if not cache_enabled() or kwargs.get("trace") or len(args) != 1 or not isinstance(args[0], str):
             return parse(*args, **kwargs)
-        key = (args[0], tuple(sorted(kwargs.items())))
-        got = memo.get(key)
-        if got is None:
-            got = memo[key] = parse(*args, **kwargs)
-        return copy.deepcopy(got)
+        return copy.deepcopy(_memo_get(memo, (args[0], tuple(sorted(kwargs.items()))), lambda: parse(*args, **kwargs)))
 
     textgen._parse_and_convert = parse_memo
     textgen.Rule = _MemoRule(textgen.Rule)
     textgen._kintsugi_memo = True
+
+
+def _memo_get(memo: dict, key, compute, cap: int | None = None):
+    """``memo[key]``, computed once (the memo is emptied first when it holds ``cap`` entries)."""
+    got = memo.get(key)
+    if got is None:
+        if cap is not None and len(memo) >= cap:
+            memo.clear()
+        got = memo[key] = compute()
+    return got
 
 
 def memoise_translation() -> None:
@@ -316,13 +322,7 @@ def memoise_translation() -> None:
     def pddl2sas_memo(domain, problem, verbose=False, optimize=False):
         if not cache_enabled() or verbose:
             return translate(domain, problem, verbose=verbose, optimize=optimize)
-        key = (domain, problem, bool(optimize))
-        got = memo.get(key)
-        if got is None:
-            if len(memo) >= 4 * CACHE_GAMES:
-                memo.clear()
-            got = memo[key] = translate(domain, problem, verbose=verbose, optimize=optimize)
-        return got
+        return _memo_get(memo, (domain, problem, bool(optimize)), lambda: translate(domain, problem, verbose=verbose, optimize=optimize), cap=4 * CACHE_GAMES)
 
     fast_downward.pddl2sas = pddl2sas_memo
     fast_downward._kintsugi_memo = True
