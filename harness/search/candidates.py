@@ -27,7 +27,13 @@ ranks (lower first); within a rank, in the order the evidence names them:
 Clause edits of the L0/L1 relations the failing decisions depend on (a literal added or
 dropped, a carry-over clause dropped; :mod:`.clauses`): last in rank 0 for an L0 field that
 holds at a failure point where no rule fires and is read under ``not`` (a belief that blocks
-every rule by holding), else in rank 5.
+every rule by holding), else in rank 5. L2 ontology facts for a constant the failure states
+show and no L2 fact mentions (:mod:`.ontology`): rank ``ontology.RANK`` (4).
+
+A monitor takes the rule edits above (its trigger is its guard, edited with
+``modify_rule_guard``; its priority with ``modify_priority``: :class:`MonitorView`) one rank
+later than a rule, and at rank 2 at the earliest: a monitor is blocked by its trigger almost
+everywhere, and its edits would otherwise take the rounds of the rules' own.
 """
 
 from __future__ import annotations
