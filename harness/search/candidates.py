@@ -40,13 +40,14 @@ from __future__ import annotations
 
 import hashlib
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from itertools import product
 
 from kintsugi import ir
-from kintsugi.engine import Decision
 
-from ..evidence import FailurePoint
+from . import ontology
+from .clauses import clause_edits
+from .vocab import Candidate, Site, _compatible, _diff, _fillings, _guard_text, round_robin, signatures, var_types
 
 NEGATE = {"<": ">=", ">=": "<", ">": "<=", "<=": ">", "=": "!=", "!=": "="}
 REVERSE = {"<": ">", ">": "<", "<=": ">=", ">=": "<="}
@@ -55,70 +56,13 @@ REVERSE = {"<": ">", ">": "<", "<=": ">=", ">=": "<="}
 def _flips(op: str) -> list[str]:
     """A comparison negated, and (for an ordering) reversed."""
     return [NEGATE[op]] + ([REVERSE[op]] if op in REVERSE else [])
-GUARD_KINDS = ("field", "ground", "pred", "relation", "affordance", "raw")
 MAX_LITERAL_ADDS = 160
 #: kinds of edit that also apply to a monitor (as to a rule); on a monitor they rank lower
 MONITOR_EDITS = ("guard_drop", "guard_add", "cmp_invert", "priority")
 MAX_RULES = 200
 
 
-@dataclass(frozen=True)
-class Candidate:
-    rank: int
-    kind: str
-    diff: dict = field(hash=False, compare=False)
-    note: object = ""  # e.g. the literal a guard_add adds
-
-    def digest(self) -> str:
-        import json
-
-        return hashlib.sha256(json.dumps(self.diff, sort_keys=True).encode()).hexdigest()[:16]
-
-
-@dataclass(frozen=True)
-class Site:
-    point: FailurePoint
-    decision: Decision
-
-
 # ------------------------------------------------------------------ helpers
-
-
-LAYER_ORDER = {"L1": 0, "L0": 1, "L2": 2, "S0": 3}
-
-
-def signatures(kb: ir.KB) -> dict[str, tuple[str, ...]]:
-    """Predicates a guard may use, derived ones first (L1, L0, L2, then S0 raw facts)."""
-    found = []
-    for i, e in enumerate(kb.entries):
-        if isinstance(e, ir.Raw) or (isinstance(e, ir.Relation) and e.kind in GUARD_KINDS):
-            found.append((LAYER_ORDER.get(e.layer, 4), i, e.name, tuple(e.types)))
-    sig: dict[str, tuple[str, ...]] = {}
-    for _l, _i, name, types in sorted(found):
-        sig.setdefault(name, types)
-    return sig
-
-
-def _compatible(a: str, b: str) -> bool:
-    return a == b or "any" in (a, b)
-
-
-def var_types(lits, sig: dict, extra: dict | None = None) -> dict[str, str]:
-    out: dict[str, str] = dict(extra or {})
-    for l in lits:
-        if isinstance(l, ir.AtomLit) and not l.negated and l.atom.pred in sig:
-            for t, a in zip(sig[l.atom.pred], l.atom.args):
-                if isinstance(a, ir.Var) and a.name != "_" and a.name not in out:
-                    out[a.name] = t
-    return out
-
-
-def _guard_text(lits) -> str:
-    return ir.body_dsl(tuple(lits)) if lits else "true"
-
-
-def _diff(op: str, key: str, path: str, payload, why: str) -> dict:
-    return {"op": op, "layer": key.split(".")[0], "key": key, "path": path, "payload": payload, "rationale": f"search editor: {why}"}
 
 
 def _cmp_lits(lits):
@@ -263,7 +207,6 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
 
     # clause edits of the derived relations those decisions depend on: rank 0 for a field that
     # holds where no rule fires and blocks a derivation by holding, else rank 5 (:mod:`.clauses`)
-    from .clauses import clause_edits  # it imports this module's helpers
 
     out += clause_edits(kb, [e for _d, e in reach], sig, sites)
 
@@ -274,9 +217,7 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     out += _derived_rules(kb, sites)
     out += _new_rules(kb, sites, sig)
     out += _step_swaps(kb)
-    from .ontology import mirror_candidates  # rank 4: L2 facts for a constant the ontology does not know
-
-    out += mirror_candidates(kb, sites, {e.key for _d, e in reach})
+    out += ontology.mirror_candidates(kb, sites, {e.key for _d, e in reach})
     # a monitor's own edits (its trigger, its priority) come after the rules' edits of their rank
     out = [replace(c, rank=max(c.rank + 1, 2)) if c.diff["key"].startswith("L5.monitor.") and c.kind in MONITOR_EDITS else c for c in out]
     out.sort(key=lambda c: c.rank)  # stable: evidence order within a rank
@@ -353,14 +294,6 @@ def _interleaved_moves(ts: list[ir.Threshold], rank: int, directions: dict[str, 
     return round_robin([_threshold_moves(t, rank, directions.get(t.key, 0)) for t in ts])
 
 
-def round_robin(lists: list[list]) -> list:
-    """Every list's first item (in list order), then every list's second, and so on."""
-    out: list = []
-    for i in range(max((len(l) for l in lists), default=0)):
-        out += [l[i] for l in lists if i < len(l)]
-    return out
-
-
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _USERS = (ir.Rule, ir.Monitor, ir.Recovery, ir.Task, ir.Threshold)
 
@@ -421,22 +354,6 @@ def _priority_moves(kb: ir.KB, s: Site) -> list[Candidate]:
             out.append(Candidate(1, "priority", _diff("modify_priority", a.key, "priority", {"priority": w.priority}, f"{a.name} takes {w.name}'s priority")))
             out.append(Candidate(1, "priority", _diff("modify_priority", w.key, "priority", {"priority": a.priority}, f"{w.name} takes {a.name}'s priority")))
     return out
-
-
-def _fillings(types: tuple[str, ...], vt: dict[str, str], max_vars: int = 2, allow_free: bool = False):
-    """Argument tuples for a predicate: rule variables of a compatible type, or `_`
-    (all `_` only with ``allow_free``: "some such atom holds")."""
-    options = []
-    for t in types:
-        opts = [ir.Var(v) for v, vtype in sorted(vt.items()) if _compatible(t, vtype)]
-        options.append(opts + [ir.Var("_")])
-    for args in product(*options):
-        named = [a.name for a in args if a.name != "_"]
-        if len(named) != len(set(named)) or len(named) > max_vars:
-            continue
-        if types and not named and not allow_free:
-            continue
-        yield tuple(args)
 
 
 def _literal_adds(kb: ir.KB, r, sig: dict) -> list[Candidate]:

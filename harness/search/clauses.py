@@ -33,7 +33,7 @@ from dataclasses import replace
 
 from kintsugi import ir
 
-from .candidates import Candidate, _diff, _fillings, round_robin, var_types
+from .vocab import Candidate, _diff, _fillings, round_robin, var_types
 
 #: edits of one relation, and of all relations together
 PER_RELATION = 16

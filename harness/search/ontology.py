@@ -23,6 +23,8 @@ from __future__ import annotations
 
 from kintsugi import ir
 
+from .vocab import Candidate, _diff, signatures
+
 RANK = 4
 MAX_CANDIDATES = 12
 MAX_DONORS = 4
@@ -42,7 +44,6 @@ def _fact_consts(c: ir.Clause) -> list[str] | None:
 
 def mirror_candidates(kb: ir.KB, sites, reached_keys: set[str] | None = None) -> list:
     """``add_object_fact`` candidates (see the module docstring); ``sites`` are the editor's failure sites."""
-    from .candidates import Candidate, _diff, signatures
 
     rels = _l2_relations(kb)
     if not rels or not sites:
