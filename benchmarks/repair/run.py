@@ -134,7 +134,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-screen", type=int, default=200, help="candidates the editor pre-screens per round at most (default 200)")
     ap.add_argument("--quota", type=int, default=1, help="passing candidates of each kind the editor compares per round (default 1)")
     ap.add_argument("--unsafe-rank", type=int, help="ranks a candidate that changes a decision of a successful focus episode is demoted by (default: the editor's)")
-    ap.add_argument("--per-rule", type=int, default=1, choices=(0, 1), help="guard edits and priority moves: quota per rule (1, default here; the editor's own default is 0) or per kind (0)")
+    ap.add_argument("--per-rule", type=int, default=1, choices=(0, 1, 2), help="guard edits and priority moves: quota per rule (1, default here; the editor's own default is 0), per kind (0), or per rule for guard edits only (2)")
     ap.add_argument("--max-wall", type=float, help="stop drawing new faults after this many seconds")
     ap.add_argument("--rounds", type=int, default=40, help="proposals per fault (default 40)")
     ap.add_argument("--max-accepted", type=int, default=10)

@@ -60,6 +60,8 @@ UNSAFE_RANK = 0
 LOST_WEIGHT = 2
 #: kinds whose quota and screening limit are per rule (with ``per_rule``); thresholds are per threshold
 PER_RULE_KINDS = ("guard_add", "guard_drop", "priority")
+#: with ``per_rule=2``: guard edits only (priority moves keep one quota for the kind)
+PER_RULE_GUARD_KINDS = ("guard_add", "guard_drop")
 #: with per-rule quotas, at most this many times ``kind_screen`` candidates of one kind are screened per pass
 KIND_CAP = 3
 #: ranks a kind of edit is demoted by for each rejection by the gate
@@ -190,7 +192,7 @@ class SearchEditor(Editor):
                 # edits and priority moves: per rule (the kind screens at most KIND_CAP x as many)
                 if c.kind == "threshold":
                     qk, lim = (c.kind, c.diff["key"]), 2 * (limit // self.kind_screen)
-                elif self.per_rule and c.kind in PER_RULE_KINDS:
+                elif self.per_rule and c.kind in (PER_RULE_KINDS if self.per_rule == 1 else PER_RULE_GUARD_KINDS):
                     qk, lim = (c.kind, c.diff["key"]), limit
                     if screened.get(c.kind, 0) >= KIND_CAP * limit:
                         continue
@@ -386,7 +388,7 @@ def parse_spec(arg: str) -> SearchEditor:
     for part in filter(None, (p.strip() for p in arg.split(","))):
         k, eq, v = part.partition("=")
         if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen", "unsafe_rank", "per_rule", "safe_quota"):
-            raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N, quota=N, kind_screen=N, unsafe_rank=N, per_rule=0|1")
+            raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N, quota=N, kind_screen=N, unsafe_rank=N, per_rule=0|1|2")
         try:
             opts[k] = int(v)
         except ValueError:
