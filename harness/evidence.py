@@ -109,30 +109,37 @@ def episode_points(rec: EpisodeRecord, limit: int = MAX_POINTS, progress: int = 
         if i in taken or (len(out) >= limit and reason != "progress"):
             continue
         taken.add(i)
-        s = log[i]
-        st = s["state"]
-        out.append(
-            FailurePoint(
-                rec.episode_id, rec.family or "", int(s.get("step", i)), reason, str(s.get("status", "action")), s.get("rule"), s.get("action"),
-                tuple(tuple(f) for f in st.get("facts", [])), tuple(tuple(f) for f in st.get("prev", [])),
-            )
-        )
+        out.append(_point(rec, i, log[i], reason))
     return out
+
+
+def _point(rec: EpisodeRecord, i: int, s: dict, reason: str) -> FailurePoint:
+    """The point of step ``i`` of ``rec``'s log (``s``, an entry with its state)."""
+    st = s["state"]
+    return FailurePoint(
+        rec.episode_id, rec.family or "", int(s.get("step", i)), reason, str(s.get("status", "action")), s.get("rule"), s.get("action"),
+        tuple(tuple(f) for f in st.get("facts", [])), tuple(tuple(f) for f in st.get("prev", [])),
+    )
+
+
+def _by_family(records: list[EpisodeRecord], limit: int | None = None) -> list[EpisodeRecord]:
+    """``records`` taken round-robin over their families (sorted), each family in bank order;
+    at most ``limit``."""
+    by_fam: dict[str, list[EpisodeRecord]] = {}
+    for r in records:
+        by_fam.setdefault(r.family or "", []).append(r)
+    chosen: list[EpisodeRecord] = []
+    while (limit is None or len(chosen) < limit) and any(by_fam.values()):
+        for fam in sorted(by_fam):
+            if by_fam[fam] and (limit is None or len(chosen) < limit):
+                chosen.append(by_fam[fam].pop(0))
+    return chosen
 
 
 def failure_points(records: list[EpisodeRecord], *, max_episodes: int = MAX_EPISODES) -> list[FailurePoint]:
     """Points of up to ``max_episodes`` failed episodes, sampled across families in bank order."""
-    by_fam: dict[str, list[EpisodeRecord]] = {}
-    for r in records:
-        if not r.success:
-            by_fam.setdefault(r.family or "", []).append(r)
-    chosen: list[EpisodeRecord] = []
-    while len(chosen) < max_episodes and any(by_fam.values()):
-        for fam in sorted(by_fam):
-            if by_fam[fam] and len(chosen) < max_episodes:
-                chosen.append(by_fam[fam].pop(0))
     out: list[FailurePoint] = []
-    for r in chosen:
+    for r in _by_family([r for r in records if not r.success], max_episodes):
         out += episode_points(r)
     return out
 
@@ -141,27 +148,10 @@ def kept_points(records: list[EpisodeRecord], *, cap: int = MAX_KEPT) -> list[Fa
     """Every kept state of the successful episodes, whole episodes taken round-robin over the
     families in bank order while they fit in ``cap`` (an episode longer than what is left is
     skipped; a shorter one later may still fit). Episodes without a kept log give none."""
-    by_fam: dict[str, list[EpisodeRecord]] = {}
-    for r in records:
-        if r.success and r.steps_log and all("state" in s for s in r.steps_log):
-            by_fam.setdefault(r.family or "", []).append(r)
-    order: list[EpisodeRecord] = []
-    while any(by_fam.values()):
-        for fam in sorted(by_fam):
-            if by_fam[fam]:
-                order.append(by_fam[fam].pop(0))
     out: list[FailurePoint] = []
-    for r in order:
-        if len(out) + len(r.steps_log) > cap:
-            continue
-        for i, s in enumerate(r.steps_log):
-            st = s["state"]
-            out.append(
-                FailurePoint(
-                    r.episode_id, r.family or "", int(s.get("step", i)), "kept", str(s.get("status", "action")), s.get("rule"), s.get("action"),
-                    tuple(tuple(f) for f in st.get("facts", [])), tuple(tuple(f) for f in st.get("prev", [])),
-                )
-            )
+    for r in _by_family([r for r in records if r.success and r.steps_log and all("state" in s for s in r.steps_log)]):
+        if len(out) + len(r.steps_log) <= cap:
+            out += [_point(r, i, s, "kept") for i, s in enumerate(r.steps_log)]
     return out
 
 

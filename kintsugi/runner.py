@@ -56,7 +56,7 @@ def run_bank(
         if on_record is not None:
             on_record(rec)
 
-    kw = {"save_states": save_states, "save_traces": save_traces, **({"keep_states": True} if keep_states else {})}
+    kw = {"save_states": save_states, "save_traces": save_traces, "keep_states": keep_states}
     out = run_specs(cfg, domain_name, specs, kb_path, episode_kw=kw, on_record=finished, stats=stats)
     bar(None)
     return out
