@@ -274,28 +274,10 @@ class SearchEditor(Editor):
         before = [outcome(base, st) for st in states]
         n_fail = sum(1 for s in sites if s.point.reason != "progress")  # _spread's points come first
         # kept points (states of successful episodes): decided without why-not, never candidate sources
-        k_states, k_before, k_eps = [], [], []
-        for p in points:
-            if p.reason != "kept":
-                continue
-            st = State.of(p.facts, p.prev)
-            try:
-                o = outcome(base, st)
-            except KintsugiError:
-                continue
-            k_states.append(st)
-            k_before.append(o)
-            k_eps.append(p.episode_id)
+        k_states, k_before, k_eps = _decided(base, [p for p in points if p.reason == "kept"])
         # the other failure points (beyond max_sites): decided only to count the failed episodes a candidate changes
         taken = {id(p) for p in spread}
-        x_states, x_before, x_eps = [], [], []
-        for p in points:
-            if p.reason in ("progress", "kept") or id(p) in taken:
-                continue
-            st = State.of(p.facts, p.prev)
-            x_states.append(st)
-            x_before.append(outcome(base, st))
-            x_eps.append(p.episode_id)
+        x_states, x_before, x_eps = _decided(base, [p for p in points if p.reason not in ("progress", "kept") and id(p) not in taken])
         return sites, states, before, n_fail, self._order(generate(kb, sites, self._directions)), (k_states, k_before, k_eps, x_states, x_before, x_eps)
 
     def prescreen(self, kb, cand: Candidate, states: list[State], before: list[tuple], n_fail: int | None = None) -> list[int] | None:
@@ -368,6 +350,22 @@ class SearchEditor(Editor):
         out = super().accounting()
         out.update(seed=self.seed, rounds=self.stats, files_read=len(self.access_log))
         return out
+
+
+def _decided(engine: Engine, points: list[FailurePoint]) -> tuple[list[State], list[tuple], list[str]]:
+    """The points' states, the engine's :func:`.quick.outcome` on each and their episodes (a
+    point the engine cannot decide is left out, as a failure site is)."""
+    states, before, eps = [], [], []
+    for p in points:
+        st = State.of(p.facts, p.prev)
+        try:
+            o = outcome(engine, st)
+        except KintsugiError:
+            continue
+        states.append(st)
+        before.append(o)
+        eps.append(p.episode_id)
+    return states, before, eps
 
 
 def _spread(points: list[FailurePoint], n: int) -> list[FailurePoint]:
