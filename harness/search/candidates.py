@@ -47,7 +47,7 @@ from kintsugi import ir
 
 from . import ontology
 from .clauses import clause_edits
-from .vocab import Candidate, Site, _compatible, _diff, _fillings, _guard_text, round_robin, signatures, var_types
+from .vocab import Candidate, Site, _compatible, _diff, _fillings, _guard_text, _rewrite, round_robin, signatures, var_types
 
 NEGATE = {"<": ">=", ">=": "<", ">": "<=", "<=": ">", "=": "!=", "!=": "="}
 REVERSE = {"<": ">", ">": "<", "<=": ">=", ">=": "<="}
@@ -242,9 +242,7 @@ def _pred_cmp_inversions(e: ir.Relation, rank: int = 0) -> list[Candidate]:
             l = c.body[i]
             for op in _flips(l.op):
                 body = c.body[:i] + (ir.Cmp(op, l.left, l.right),) + c.body[i + 1 :]
-                clauses = e.clauses[:ci] + (replace(c, body=body),) + e.clauses[ci + 1 :]
-                new = replace(e, clauses=clauses, annotations=())
-                out.append(Candidate(rank, "cmp_invert", _diff("modify_predicate", e.key, "clauses", new.dsl(), f"invert {l.dsl()} in {e.name} ({op})")))
+                out.append(Candidate(rank, "cmp_invert", _diff("modify_predicate", e.key, "clauses", _rewrite(e, ci, replace(c, body=body)), f"invert {l.dsl()} in {e.name} ({op})")))
     return out
 
 

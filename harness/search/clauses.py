@@ -33,7 +33,7 @@ from dataclasses import replace
 
 from kintsugi import ir
 
-from .vocab import Candidate, _diff, _fillings, round_robin, var_types
+from .vocab import Candidate, _diff, _fillings, _rewrite, round_robin, var_types
 
 #: edits of one relation, and of all relations together
 PER_RELATION = 16
@@ -92,11 +92,6 @@ def _safe(head: ir.Atom, body: tuple) -> bool:
 
 def _carry_over(e: ir.Relation, c: ir.Clause) -> bool:
     return any(isinstance(l, ir.AtomLit) and l.prev and not l.negated and l.atom.pred == e.name for l in c.body)
-
-
-def _rewrite(e: ir.Relation, ci: int, clause: ir.Clause | None) -> str:
-    clauses = e.clauses[:ci] + ((clause,) if clause is not None else ()) + e.clauses[ci + 1 :]
-    return replace(e, clauses=clauses, annotations=()).dsl()
 
 
 def relation_edits(kb: ir.KB, e: ir.Relation, sig: dict, rank: int, deps: dict | None = None, layers: dict | None = None) -> list[Candidate]:

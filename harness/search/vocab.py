@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from itertools import product
 
 from kintsugi import ir
@@ -92,3 +92,9 @@ def _fillings(types: tuple[str, ...], vt: dict[str, str], max_vars: int = 2, all
         if types and not named and not allow_free:
             continue
         yield tuple(args)
+
+
+def _rewrite(e: ir.Relation, ci: int, clause: ir.Clause | None) -> str:
+    """The DSL of relation ``e`` with its clause ``ci`` replaced by ``clause`` (dropped if None)."""
+    clauses = e.clauses[:ci] + ((clause,) if clause is not None else ()) + e.clauses[ci + 1 :]
+    return replace(e, clauses=clauses, annotations=()).dsl()
