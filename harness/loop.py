@@ -82,9 +82,18 @@ def evolve(
     max_accepted: int | None = None,
     out=None,
     verifier: Verifier | None = None,
+    rotate: int = 0,
 ) -> EvolveResult:
     """``verifier``: a ready verifier over ``banks`` (e.g. :class:`.search.rollout.LocalVerifier`);
-    default: a :class:`Verifier` built from the arguments."""
+    default: a :class:`Verifier` built from the arguments.
+
+    ``rotate`` (0: off): the two banks take turns as the focus. They swap roles when the focus
+    bank has no failure left and the protect bank has some, when the editor has no proposal
+    for the focus bank's failures, or after ``rotate`` rejected proposals in a row. Either way
+    the gate is the same: an edit is kept only if it improves the bank that is the focus now
+    and does not regress the other, so both banks only ever gain. Meant for repairs, where the
+    protect bank's failures are as much the fault's as the focus bank's; the held-out bank
+    stays out of the loop."""
     out = out or sys.stderr  # looked up now: a replaced sys.stderr (tests, notebooks) is honoured
     # refuse held-out tuning before anything is written
     guard_heldout(*(banks or (Bank(domain, focus, limit, BankOptions(split, episodes)), Bank(domain, protect, limit, BankOptions(split, episodes)))), allow_heldout)
@@ -118,10 +127,22 @@ def evolve(
         active = load_kb(box.kb_path)
         verifier._evaluate(active, verifier.focus)
         recs = verifier.records[(format_kb(active), verifier.focus.name)]
-        text = bank_summary(recs, focus)
+        text = bank_summary(recs, verifier.focus.name)
         # the focus bank's own rollouts only: its failures and, when their states were kept, its successes
         write_points(run_dir / "summaries" / POINTS_FILE, failure_points(recs) + kept_points(recs))
         return text
+
+    rot_episodes = [0]  # the incumbent's measurements taken for rotate's decisions (counted in the budget)
+
+    def fails(bank: Bank) -> int:
+        m, n = verifier._evaluate(load_kb(box.kb_path), bank)
+        rot_episodes[0] += n
+        return m.total - m.solved
+
+    def write_summary(k: int) -> None:
+        summary = run_verifier()
+        (run_dir / "summaries" / f"round_{k:03d}.md").write_text(summary, encoding="utf-8")
+        (run_dir / "summaries" / "latest.md").write_text(summary, encoding="utf-8")
 
     active, m0 = current_records()
     result.curve.append((0, m0.solved / max(1, m0.total)))
@@ -129,19 +150,32 @@ def evolve(
     accepted = 0
     feedback = ""
     editor_error: dict | None = None
+    rejected_run = 0  # rejected proposals in a row, since the last acceptance or swap
+    swapped_empty = False  # the last swap was for want of a proposal: a second one ends the run
+    rotations: list[dict] = []
     for k in range(1, rounds + 1):
-        if budget_episodes is not None and ledger.budget(run_id)["eval_episodes"] >= budget_episodes:
+        if budget_episodes is not None and ledger.budget(run_id)["eval_episodes"] + rot_episodes[0] >= budget_episodes:
             print(f"round {k}: the episode budget ({budget_episodes}) is spent", file=out)
             break
         if max_accepted is not None and accepted >= max_accepted:
             print(f"round {k}: {accepted} edits accepted, the limit", file=out)
             break
-        summary = run_verifier()
-        (run_dir / "summaries" / f"round_{k:03d}.md").write_text(summary, encoding="utf-8")
-        (run_dir / "summaries" / "latest.md").write_text(summary, encoding="utf-8")
+        write_summary(k)
+        if rotate and fails(verifier.protect) and (not fails(verifier.focus) or rejected_run >= rotate):
+            why = "the focus bank has no failure left" if not fails(verifier.focus) else f"{rejected_run} rejections in a row"
+            rotations.append(_swap(verifier, box, k, why, out))
+            rejected_run, swapped_empty = 0, False
+            fails(verifier.focus)  # re-measured with the successful episodes' states (counted)
+            write_summary(k)
         box.write_vocabulary(load_kb(box.kb_path))
         try:
             proposal = editor.propose(Round(k, box, feedback, run_verifier))
+            if proposal is None and rotate and not swapped_empty and fails(verifier.protect):
+                rotations.append(_swap(verifier, box, k, "no proposal for the focus bank's failures", out))
+                rejected_run, swapped_empty = 0, True
+                fails(verifier.focus)
+                write_summary(k)
+                proposal = editor.propose(Round(k, box, feedback, run_verifier))
         except EditorError as e:  # the model failed (timeouts, server down, bad key): no proposal this round
             editor_error = {"round": k, "error": str(e)}
             print(f"round {k}: the editor failed, the run stops: {e}", file=out)
@@ -175,7 +209,9 @@ def evolve(
         result.rounds.append(log)
         shown = _focus_shown(before, fa, partial, getattr(verifier, "health", None))
         print(f"round {k}: {diff.op} {diff.key}: {g.decision}{' (' + g.reason + ')' if g.reason else ''}; focus {shown}", file=out)
+        rejected_run = 0 if g.decision == "kept" else rejected_run + 1
         if g.decision == "kept":
+            swapped_empty = False
             accepted += 1
             m = g.verdict.focus_after  # type: ignore[union-attr]
             result.curve.append((accepted, m.solved / max(1, m.total)))
@@ -183,9 +219,17 @@ def evolve(
             for line in _reason_lines(g.message):
                 print(f"         {line}", file=out)
         feedback = g.feedback()
+    if len(rotations) % 2:  # the caller's verifier ends as it came: its focus bank the focus
+        verifier.focus, verifier.protect = verifier.protect, verifier.focus
+        print(f"final: the banks take their roles back: focus {verifier.focus.name}, protect {verifier.protect.name}", file=out)
     active, mf = current_records()
     result.final_focus = (mf.solved, mf.total)
     result.budget = ledger.budget(run_id)
+    if rotate:
+        result.budget["eval_episodes"] += rot_episodes[0]
+        result.budget["rotation_episodes"] = rot_episodes[0]
+    if rotations:
+        man["rotations"] = rotations
     man.update(editor_accounting=editor.accounting(), final_sha=kb_sha(active), final_focus={"solved": mf.solved, "total": mf.total}, budget=result.budget, finished=time.time())
     if editor_error:
         man["editor_error"] = editor_error
@@ -206,6 +250,18 @@ def evolve(
         err.result = result  # type: ignore[attr-defined]
         raise err
     return result
+
+
+def _swap(verifier: Verifier, box: Sandbox, k: int, why: str, out) -> dict:
+    """The protect bank becomes the focus and the focus bank the protect bank (evolve's
+    ``rotate``). The incumbent's measurement of the new focus bank is re-run when it was
+    taken without the successful episodes' states (a protect measurement keeps none), so the
+    editor sees the new focus bank's kept points too."""
+    verifier.focus, verifier.protect = verifier.protect, verifier.focus
+    verifier.drop_stateless(load_kb(box.kb_path), verifier.focus)
+    row = {"round": k, "focus": verifier.focus.name, "protect": verifier.protect.name, "why": why}
+    print(f"round {k}: the banks swap roles ({why}): focus {verifier.focus.name}, protect {verifier.protect.name}", file=out)
+    return row
 
 
 def _focus_shown(before, after, partial: bool, health: str | None) -> str:

@@ -212,6 +212,18 @@ class Verifier:
         self.records[key] = records
         return m, len(specs)
 
+    def drop_stateless(self, kb: ir.KB, bank: Bank) -> bool:
+        """Forget ``kb``'s measurement of ``bank`` when its successful episodes were run without
+        their states kept (as the protect bank's are), so the next evaluation re-runs them with
+        the states; for a loop that makes the protect bank the focus. True if one was dropped."""
+        key = self._key(format_kb(kb), bank)
+        recs = self.records.get(key)
+        if not self.keep_states or recs is None or not any(r.success and not (r.steps_log and all("state" in s for s in r.steps_log)) for r in recs):
+            return False
+        self._cache.pop(key, None)
+        self.records.pop(key, None)
+        return True
+
     def smoke_gate(self, kb: ir.KB) -> str:
         """'' when n focus episodes run: the KB loads, rules fire, actions bind; else a message."""
         return self._smoke(kb)[1]

@@ -35,6 +35,7 @@ Deterministic for a given seed: the seed only permutes candidates of equal rank 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import random
 import time
@@ -106,7 +107,7 @@ class SearchEditor(Editor):
         self._directions: dict[str, int] = {}
         #: (KB sha|threshold key, direction) whose rejected move was followed by a smaller one
         self._bisected: set[tuple[str, int]] = set()
-        #: (KB sha, evidence digest) -> sites, their states and decisions, candidates (last round's only)
+        #: (KB sha, evidence digest, threshold directions) -> sites, their states and decisions, candidates (last round's only)
         self._generated: dict = {}
 
     # ---------------------------------------------------------------- file access (logged)
@@ -167,7 +168,10 @@ class SearchEditor(Editor):
             row["wall_s"] = round(time.perf_counter() - t0, 3)
             return None
         sha = kb_sha(kb)
-        gkey = (sha, hash(tuple(json.dumps(p.to_json(), sort_keys=True) for p in points)), tuple(sorted(self._directions.items())))
+        # what was tried and screened holds for this KB *and* this evidence: a loop that changes
+        # which bank is its focus (evolve's rotate) shows the same KB with other failures
+        evid = hashlib.sha256("".join(json.dumps(p.to_json(), sort_keys=True) for p in points).encode()).hexdigest()[:16]
+        gkey = (sha, evid, tuple(sorted(self._directions.items())))
         if gkey not in self._generated:  # the same KB and evidence as last round (a rejection): reuse
             self._generated = {gkey: self._sites_and_candidates(kb, points)}
         sites, states, before, n_fail, cands, kept = self._generated[gkey]
@@ -182,7 +186,7 @@ class SearchEditor(Editor):
             for idx, c in enumerate(cands):
                 if row["screened"] >= self.max_screen or (limit != self.kind_screen and passing):
                     break
-                key = (sha, c.digest())
+                key = (f"{sha}:{evid}", c.digest())
                 if key in self._tried:
                     if limit == self.kind_screen:
                         row["already_tried"] += 1
@@ -245,7 +249,7 @@ class SearchEditor(Editor):
         if c.kind == "threshold":
             t = kb.get(c.diff["key"])
             self._last_move = (f"{sha}|{t.key}", 1 if c.diff["payload"]["value"] > t.value else -1, t.key)
-        self._tried.add((sha, c.digest()))
+        self._tried.add((f"{sha}:{evid}", c.digest()))
         diff = dict(c.diff)
         diff["evidence"] = sorted({sites[i].point.episode_id for i in changed})[:8]
         kept_note = ""
