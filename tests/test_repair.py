@@ -159,3 +159,46 @@ def test_a_candidate_stopped_early_is_not_shown_as_measured(tmp_path):
     (p,) = Ledger(tmp_path / "run/ledger.sqlite").proposals()
     assert p["decision"] == "verifier_rejected" and p["metrics_after"]["focus"]["total"] == ran
     assert p["metrics_after"]["focus"]["solved"] == solved and f"stopped after {ran} of 10 episodes" in p["message"]
+
+
+def _rotating_run(tmp_path, rotate: int):
+    """Fault: GoToProcessTool deleted. Its focus bank (seeds 0-9) never needs it; the protect
+    bank (10-19) does, in one episode (kitchen-14)."""
+    import io
+
+    from kintsugi.harness.loop import evolve
+    from kintsugi.harness.search.editor import SearchEditor
+    from kintsugi.harness.search.rollout import LocalVerifier
+
+    good = load_kb(KITCHEN)
+    faulty = good.replace_entries(tuple(e for e in good.entries if e.key != "L4.rule.GoToProcessTool"))
+    start = tmp_path / f"faulty{rotate}.kb"
+    start.write_text(format_kb(faulty), encoding="utf-8")
+    focus, protect = Bank("kitchen", "seed:0-9"), Bank("kitchen", "seed:10-19")
+    v = LocalVerifier("kitchen", focus, protect, smoke=0)
+    out = io.StringIO()
+    res = evolve("kitchen", start, SearchEditor(0, max_sites=8, kind_screen=8, max_screen=200, per_rule=1), focus=focus.name, protect=protect.name,
+                 run_dir=tmp_path / f"run{rotate}", rounds=8, smoke=0, banks=(focus, protect), verifier=v, out=out, rotate=rotate, budget_episodes=200)
+    return v, res, out.getvalue(), faulty, focus, protect
+
+
+def test_rotate_makes_the_protect_banks_failures_the_focus(tmp_path):
+    """With ``rotate``, a fault only the protect bank shows is repaired: the banks swap roles
+    (the focus has no failure left), the edit is gated on the protect bank, and the verifier
+    ends with its own roles. Without it the editor has nothing to work on."""
+    v0, res0, log0, faulty, focus, protect = _rotating_run(tmp_path, 0)
+    assert v0._evaluate(faulty, focus)[0].solved == 10 and v0._evaluate(faulty, protect)[0].solved == 9
+    assert res0.budget["accepted"] == 0 and "no more proposals" in log0
+
+    v, res, log, _faulty, focus, protect = _rotating_run(tmp_path, 3)
+    assert "the banks swap roles (the focus bank has no failure left): focus seed:10-19, protect seed:0-9" in log
+    assert v.focus is focus and v.protect is protect  # the roles are given back
+    final = load_kb(tmp_path / "run3/kb/active.kb")
+    assert res.budget["accepted"] >= 1
+    assert v._evaluate(final, protect)[0].solved == 10 and v._evaluate(final, focus)[0].solved == 10
+    man = json.loads((tmp_path / "run3/manifest.json").read_text())
+    assert man["rotations"][0]["focus"] == "seed:10-19"
+    # the incumbent's measurement taken to decide the swap is counted
+    assert res.budget["rotation_episodes"] >= 10
+    props = Ledger(tmp_path / "run3/ledger.sqlite").proposals()
+    assert res.budget["eval_episodes"] == sum(p["eval_episodes"] or 0 for p in props) + res.budget["rotation_episodes"]

@@ -72,7 +72,7 @@ PENALTY = 2
 class SearchEditor(Editor):
     name = "search"
 
-    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 0, safe_quota: int = 0):
+    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 0, safe_quota: int = 0, key_penalty: int = 0):
         super().__init__()
         if max_screen < 1 or max_sites < 1:
             raise EditorError("search editor: max_screen and max_sites must be positive")
@@ -101,6 +101,11 @@ class SearchEditor(Editor):
         #: kinds of edit the gate rejected since the last acceptance (each rejection demotes the kind one rank)
         self._penalty: dict[str, int] = {}
         self._last_kind: str | None = None
+        #: entries (rule, relation, monitor...) whose non-threshold edit the gate rejected since the
+        #: last acceptance: each rejection demotes that entry's edits key_penalty ranks
+        self.key_penalty = key_penalty
+        self._key_penalty: dict[str, int] = {}
+        self._last_key: str | None = None
         #: the threshold move last proposed (key, +1/-1) and, for each threshold whose last accepted
         #: move is known, its direction (the editor's own proposals only)
         self._last_move: tuple[str, int, str] | None = None
@@ -141,6 +146,7 @@ class SearchEditor(Editor):
         if self._last_kind is not None:
             if feedback.startswith("accepted"):
                 self._penalty = {k: v // 2 for k, v in self._penalty.items() if v // 2}
+                self._key_penalty = {k: v // 2 for k, v in self._key_penalty.items() if v // 2}
                 if self._last_move is not None:
                     self._directions[self._last_move[2]] = self._last_move[1]
             elif self._last_move is not None and self._last_move[:2] not in self._bisected:
@@ -150,9 +156,12 @@ class SearchEditor(Editor):
                 self._directions[self._last_move[2]] = self._last_move[1]
             else:
                 self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + PENALTY
+                if self._last_key is not None and self.key_penalty:
+                    self._key_penalty[self._last_key] = self._key_penalty.get(self._last_key, 0) + self.key_penalty
                 if self._last_move is not None:
                     self._directions.pop(self._last_move[2], None)  # that way no longer gains: back to both ways
             self._last_kind = None
+            self._last_key = None
             self._last_move = None
 
     def propose(self, rnd: Round) -> dict | None:
@@ -235,7 +244,7 @@ class SearchEditor(Editor):
                     # a successful episode whose action changes at a kept point may be lost; a
                     # candidate that changes no kept decision at all provably keeps every one (safe)
                     unsafe = 1 if moved else 0
-                    rank = c.rank + self._penalty.get(c.kind, 0) + self.unsafe_rank * unsafe
+                    rank = c.rank + self._penalty.get(c.kind, 0) + self._key_penalty.get(c.diff["key"], 0) + self.unsafe_rank * unsafe
                     # ties: more failed episodes changed at any failure point of the evidence first
                     passing.append((rank, unsafe, LOST_WEIGHT * len(lost) + harmed - episodes, -len(site_eps | more), idx, c, changed, moved, lost, more))
             if passing:
@@ -246,6 +255,7 @@ class SearchEditor(Editor):
         _rank, _unsafe, _score, _all, _idx, c, changed, moved, lost, more = min(passing, key=lambda t: t[:5])
         _neg = -len({sites[i].point.episode_id for i in changed if sites[i].point.reason != "progress"} | more)
         self._last_kind = c.kind
+        self._last_key = None if c.kind == "threshold" else c.diff["key"]
         if c.kind == "threshold":
             t = kb.get(c.diff["key"])
             self._last_move = (f"{sha}|{t.key}", 1 if c.diff["payload"]["value"] > t.value else -1, t.key)
