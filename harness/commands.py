@@ -17,9 +17,10 @@ from kintsugi.errors import UsageError
 #: exit codes of ``kintsugi repair`` beyond the shared ones (:data:`kintsugi.errors.EXIT_CODES`)
 REPAIR_EXIT = {0: "the focus bank improved, or was already fully solved (with --rotate: either bank improved)", 1: "no accepted edit improved the focus bank"}
 
-ROTATE_HELP = ("focus and protect banks take turns as the focus: they swap roles when the focus bank has no failure left, when the "
-               "editor has nothing for its failures, or after N rejected proposals in a row; every edit still has to improve the "
-               "bank that is the focus then without regressing the other (0, default: off)")
+ROTATE_HELP = ("focus and protect banks take turns as the focus: they swap roles when the focus bank has no failure left or the "
+               "editor has nothing for its failures; every edit still has to improve the bank that is the focus then without "
+               "regressing the other (default: off)")
+ROTATE_AFTER_HELP = "with --rotate: also swap after N rejected proposals in a row (default 0: never)"
 
 
 def _banks(args):
@@ -79,15 +80,15 @@ def cmd_evolve(args) -> int:
     from .editors import make_editor
     from .loop import evolve
 
-    if args.rotate < 0:
-        raise UsageError("--rotate must be 0 (off) or positive")
+    if args.rotate_after < 0:
+        raise UsageError("--rotate-after must be 0 (never) or positive")
     run_dir = args.run_dir or Path("runs") / f"evolve-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
     banks = _banks(args)
     result = evolve(
         args.domain, args.kb, make_editor(args.editor, api_base=args.api_base, timeout=args.llm_timeout, max_turns=args.max_turns), focus=args.focus, protect=args.protect, run_dir=run_dir,
         rounds=args.rounds, health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit,
         split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=backend_config(args),
-        banks=banks, verifier=_gate_verifier(args, args.gate, banks, sys.stderr), rotate=args.rotate,
+        banks=banks, verifier=_gate_verifier(args, args.gate, banks, sys.stderr), rotate=args.rotate, rotate_after=args.rotate_after,
     )
     print(json.dumps({"run_dir": str(result.run_dir), "final_focus": list(result.final_focus), "budget": result.budget}, indent=2))
     return 0
@@ -106,8 +107,8 @@ def cmd_repair(args) -> int:
         raise UsageError("--rounds must be positive")
     if args.max_accepted is not None and args.max_accepted < 1:
         raise UsageError("--max-accepted must be positive")
-    if args.rotate < 0:
-        raise UsageError("--rotate must be 0 (off) or positive")
+    if args.rotate_after < 0:
+        raise UsageError("--rotate-after must be 0 (never) or positive")
     load_kb(args.kb)  # a missing or broken KB is an error before anything is written
     gate = args.gate or ("local" if backend_config(args).name == "local" else "pool")
     run_dir = args.run_dir or Path("runs") / f"repair-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -120,7 +121,7 @@ def cmd_repair(args) -> int:
         args.domain, args.kb, editor, focus=args.focus, protect=args.protect, run_dir=run_dir, rounds=args.rounds,
         health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit, budget_episodes=args.budget_episodes,
         split=args.split, episodes=args.episodes, allow_heldout=args.allow_heldout, backend=backend_config(args),
-        banks=banks, max_accepted=args.max_accepted, verifier=verifier, rotate=args.rotate,
+        banks=banks, max_accepted=args.max_accepted, verifier=verifier, rotate=args.rotate, rotate_after=args.rotate_after,
     )
     repaired = Path(result.run_dir) / "kb" / "active.kb"
     if args.output:
@@ -132,7 +133,7 @@ def cmd_repair(args) -> int:
         "budget": result.budget, "screened": sum(r["screened"] for r in editor.stats), "skipped_no_change": sum(r["no_change"] for r in editor.stats),
         "stopped_early": len(getattr(verifier, "stopped_early", ())),
     }, indent=2))
-    improved = solved > start or solved == total or (args.rotate > 0 and result.budget.get("accepted", 0) > 0)  # an accepted edit improved one bank
+    improved = solved > start or solved == total or (args.rotate and result.budget.get("accepted", 0) > 0)  # an accepted edit improved one bank
     return 0 if improved else 1
 
 
@@ -161,7 +162,8 @@ def register(add) -> None:
     sp.add_argument("--llm-timeout", type=float, help="litellm editor: seconds per model request (default 120); a request that times out is retried, then the run stops (exit 1)")
     sp.add_argument("--max-turns", type=int, help="litellm editor: model turns per round before the round counts as no diff (default 12)")
     sp.add_argument("--gate", choices=("pool", "local"), default="pool", help=GATE_HELP + " (default pool)")
-    sp.add_argument("--rotate", type=int, default=0, metavar="N", help=ROTATE_HELP)
+    sp.add_argument("--rotate", action="store_true", help=ROTATE_HELP)
+    sp.add_argument("--rotate-after", type=int, default=0, metavar="N", help=ROTATE_AFTER_HELP)
     add_verifier_args(sp)
 
     sp = add("repair", "repair a KB from its failure traces with the search editor (no LLM); every candidate goes through the gate", cmd_repair)
@@ -174,7 +176,8 @@ def register(add) -> None:
     sp.add_argument("--seed", type=int, default=0, help="search editor seed (permutes candidates of equal rank)")
     sp.add_argument("--run-dir", help="run directory (default runs/repair-...)")
     sp.add_argument("-o", "--output", help="write the repaired KB here (atomically)")
-    sp.add_argument("--rotate", type=int, default=0, metavar="N", help=ROTATE_HELP)
+    sp.add_argument("--rotate", action="store_true", help=ROTATE_HELP)
+    sp.add_argument("--rotate-after", type=int, default=0, metavar="N", help=ROTATE_AFTER_HELP)
     add_verifier_args(sp)
 
     sp = add("export", "print a paper-readable Markdown export of a KB grouped by layer", cmd_export)

@@ -82,14 +82,17 @@ def evolve(
     max_accepted: int | None = None,
     out=None,
     verifier: Verifier | None = None,
-    rotate: int = 0,
+    rotate: bool = False,
+    rotate_after: int = 0,
 ) -> EvolveResult:
     """``verifier``: a ready verifier over ``banks`` (e.g. :class:`.search.rollout.LocalVerifier`);
     default: a :class:`Verifier` built from the arguments.
 
-    ``rotate`` (0: off): the two banks take turns as the focus. They swap roles when the focus
-    bank has no failure left and the protect bank has some, when the editor has no proposal
-    for the focus bank's failures, or after ``rotate`` rejected proposals in a row. Either way
+    ``rotate``: the two banks take turns as the focus. They swap roles when the focus bank has
+    no failure left and the protect bank has some, or when the editor has no proposal for the
+    focus bank's failures; with ``rotate_after`` > 0, also after that many rejected proposals
+    in a row (measured: on the TextCraft repairs a swap after 4 rejections lost a repair the
+    unswapped run made, and gained none). Either way
     the gate is the same: an edit is kept only if it improves the bank that is the focus now
     and does not regress the other, so both banks only ever gain. Meant for repairs, where the
     protect bank's failures are as much the fault's as the focus bank's; the held-out bank
@@ -161,7 +164,7 @@ def evolve(
             print(f"round {k}: {accepted} edits accepted, the limit", file=out)
             break
         write_summary(k)
-        if rotate and fails(verifier.protect) and (not fails(verifier.focus) or rejected_run >= rotate):
+        if rotate and fails(verifier.protect) and (not fails(verifier.focus) or 0 < rotate_after <= rejected_run):
             why = "the focus bank has no failure left" if not fails(verifier.focus) else f"{rejected_run} rejections in a row"
             rotations.append(_swap(verifier, box, k, why, out))
             rejected_run, swapped_empty = 0, False

@@ -161,7 +161,7 @@ def test_a_candidate_stopped_early_is_not_shown_as_measured(tmp_path):
     assert p["metrics_after"]["focus"]["solved"] == solved and f"stopped after {ran} of 10 episodes" in p["message"]
 
 
-def _rotating_run(tmp_path, rotate: int):
+def _rotating_run(tmp_path, rotate: bool):
     """Fault: GoToProcessTool deleted. Its focus bank (seeds 0-9) never needs it; the protect
     bank (10-19) does, in one episode (kitchen-14)."""
     import io
@@ -186,19 +186,46 @@ def test_rotate_makes_the_protect_banks_failures_the_focus(tmp_path):
     """With ``rotate``, a fault only the protect bank shows is repaired: the banks swap roles
     (the focus has no failure left), the edit is gated on the protect bank, and the verifier
     ends with its own roles. Without it the editor has nothing to work on."""
-    v0, res0, log0, faulty, focus, protect = _rotating_run(tmp_path, 0)
+    v0, res0, log0, faulty, focus, protect = _rotating_run(tmp_path, False)
     assert v0._evaluate(faulty, focus)[0].solved == 10 and v0._evaluate(faulty, protect)[0].solved == 9
     assert res0.budget["accepted"] == 0 and "no more proposals" in log0
 
-    v, res, log, _faulty, focus, protect = _rotating_run(tmp_path, 3)
+    v, res, log, _faulty, focus, protect = _rotating_run(tmp_path, True)
     assert "the banks swap roles (the focus bank has no failure left): focus seed:10-19, protect seed:0-9" in log
     assert v.focus is focus and v.protect is protect  # the roles are given back
-    final = load_kb(tmp_path / "run3/kb/active.kb")
+    final = load_kb(tmp_path / "runTrue/kb/active.kb")
     assert res.budget["accepted"] >= 1
     assert v._evaluate(final, protect)[0].solved == 10 and v._evaluate(final, focus)[0].solved == 10
-    man = json.loads((tmp_path / "run3/manifest.json").read_text())
+    man = json.loads((tmp_path / "runTrue/manifest.json").read_text())
     assert man["rotations"][0]["focus"] == "seed:10-19"
     # the incumbent's measurement taken to decide the swap is counted
     assert res.budget["rotation_episodes"] >= 10
-    props = Ledger(tmp_path / "run3/ledger.sqlite").proposals()
+    props = Ledger(tmp_path / "runTrue/ledger.sqlite").proposals()
     assert res.budget["eval_episodes"] == sum(p["eval_episodes"] or 0 for p in props) + res.budget["rotation_episodes"]
+
+
+def test_rotate_after_swaps_on_a_run_of_rejections(tmp_path):
+    """``rotate_after=1``: after one rejected proposal the banks swap (both have failures)."""
+    import io
+
+    from kintsugi.harness.editors import ReplayEditor
+    from kintsugi.harness.loop import evolve
+    from kintsugi.harness.search.rollout import LocalVerifier
+
+    bad = _with(load_kb(KITCHEN), "L4.rule.DepositAtGoal", priority=45)
+    start = tmp_path / "bad.kb"
+    start.write_text(format_kb(bad), encoding="utf-8")
+    worse = {"op": "modify_priority", "layer": "L4", "key": "L4.rule.TransportToGoal", "path": "priority", "payload": {"priority": 1}}
+    (tmp_path / "p.jsonl").write_text((json.dumps(worse) + "\n") * 2, encoding="utf-8")
+    focus, protect = Bank("kitchen", "seed:0-9"), Bank("kitchen", "seed:10-15")
+    v = LocalVerifier("kitchen", focus, protect, smoke=0)
+    assert v._evaluate(bad, focus)[0].solved < 10 and v._evaluate(bad, protect)[0].solved < 6
+    out = io.StringIO()
+    evolve("kitchen", start, ReplayEditor(tmp_path / "p.jsonl"), focus=focus.name, protect=protect.name, run_dir=tmp_path / "run",
+           rounds=2, smoke=0, banks=(focus, protect), verifier=v, out=out, rotate=True, rotate_after=1)
+    lines = out.getvalue().splitlines()
+    assert "round 2: the banks swap roles (1 rejections in a row): focus seed:10-15, protect seed:0-9" in lines
+    assert not any("swap" in l for l in lines if l.startswith("round 1:"))
+    assert v.focus is focus  # given back at the end
+    rows = [json.loads(l) for l in (tmp_path / "run/rounds.jsonl").read_text().splitlines()]
+    assert [r["total"] for r in rows] == [10, 6]  # round 2 was gated on the protect bank as the focus

@@ -134,7 +134,8 @@ def main(argv=None) -> int:
     ap.add_argument("--max-screen", type=int, default=200, help="candidates the editor pre-screens per round at most (default 200)")
     ap.add_argument("--quota", type=int, default=1, help="passing candidates of each kind the editor compares per round (default 1)")
     ap.add_argument("--unsafe-rank", type=int, help="ranks a candidate that changes a decision of a successful focus episode is demoted by (default: the editor's)")
-    ap.add_argument("--rotate", type=int, default=0, metavar="N", help="focus and protect banks take turns as the focus: they swap when the focus bank has no failure left, when the editor has nothing for its failures, or after N rejections in a row (0, default: off)")
+    ap.add_argument("--rotate", action="store_true", help="focus and protect banks take turns as the focus: they swap when the focus bank has no failure left or the editor has nothing for its failures")
+    ap.add_argument("--rotate-after", type=int, default=0, metavar="N", help="with --rotate: also swap after N rejections in a row (default 0: never)")
     ap.add_argument("--key-penalty", type=int, default=0, metavar="R", help="ranks a rejected edit demotes the other edits of the same entry (thresholds excepted; 0, default: none)")
     ap.add_argument("--per-rule", type=int, default=1, choices=(0, 1, 2), help="guard edits and priority moves: quota per rule (1, default here; the editor's own default is 0), per kind (0), or per rule for guard edits only (2)")
     ap.add_argument("--max-wall", type=float, help="stop drawing new faults after this many seconds")
@@ -210,7 +211,7 @@ def main(argv=None) -> int:
         "domain": args.domain, "kb": KBS[args.domain], "fault_seed": args.seed, "editor_seed": args.editor_seed,
         "banks": {"focus": focus.name, "protect": protect.name, "heldout": heldout.name},
         "unmutated": {"focus": [f0.solved, f0.total], "protect": [p0.solved, p0.total], "heldout": [h0.solved, h0.total], "recorded_focus_decisions": screen.n_states},
-        "budget": {"ontology_rank": ontology.RANK, "rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "max_screen": args.max_screen, "unsafe_rank": args.unsafe_rank, "per_rule": args.per_rule, "rotate": args.rotate, "key_penalty": args.key_penalty, "early_stop": not args.no_early_stop},
+        "budget": {"ontology_rank": ontology.RANK, "rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "max_screen": args.max_screen, "unsafe_rank": args.unsafe_rank, "per_rule": args.per_rule, "rotate": args.rotate, "rotate_after": args.rotate_after, "key_penalty": args.key_penalty, "early_stop": not args.no_early_stop},
         "stopped_early_by_wall_cap": stopped_early,
         "table": table, "faults": rows, "wall_s": round(time.perf_counter() - t_all, 1),
     }
@@ -313,7 +314,7 @@ def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, wo
         res = evolve(
             dom, start, editor, focus=fb.name, protect=pb.name, run_dir=fdir / "run", rounds=args.rounds, smoke=0, workers=1,
             budget_episodes=args.budget_episodes, banks=(fb, pb), max_accepted=args.max_accepted, out=out, verifier=gatev,
-            rotate=args.rotate,
+            rotate=args.rotate, rotate_after=args.rotate_after,
         )
     final = load_kb(fdir / "run" / "kb" / "active.kb")
     ff = gatev._evaluate(final, fb)[0]  # complete measurements (an accepted KB was measured in full by the gate)
