@@ -16,6 +16,12 @@ full. A fault is *repaired* when the final KB's focus is back to the unmutated l
 protect did not regress below the unmutated level, and the held-out bank (never shown to
 the editor) is no worse than the unmutated KB's.
 
+By default the focus and protect banks take turns as the focus (``--rotate``, see
+``kintsugi.harness.loop.evolve``): once the focus bank has no failure left, or the editor has
+nothing for its failures, the protect bank's failures are the evidence and the edit must
+improve it without regressing the focus bank. Both are train/dev banks; the held-out bank is
+never in the loop. ``--no-rotate`` keeps the roles fixed.
+
 ``--faults N`` is the number of effective KB-mutation faults wanted (effective drifts when
 only ``drift`` is asked for): faults are drawn (seeded, round-robin over the classes) until
 N were effective or the pool ran out.
@@ -134,9 +140,9 @@ def main(argv=None) -> int:
     ap.add_argument("--max-screen", type=int, default=200, help="candidates the editor pre-screens per round at most (default 200)")
     ap.add_argument("--quota", type=int, default=1, help="passing candidates of each kind the editor compares per round (default 1)")
     ap.add_argument("--unsafe-rank", type=int, help="ranks a candidate that changes a decision of a successful focus episode is demoted by (default: the editor's)")
-    ap.add_argument("--rotate", action="store_true", help="focus and protect banks take turns as the focus: they swap when the focus bank has no failure left or the editor has nothing for its failures")
+    ap.add_argument("--rotate", action=argparse.BooleanOptionalAction, default=True, help="focus and protect banks take turns as the focus: they swap when the focus bank has no failure left or the editor has nothing for its failures (default: on; --no-rotate: off)")
     ap.add_argument("--rotate-after", type=int, default=0, metavar="N", help="with --rotate: also swap after N rejections in a row (default 0: never)")
-    ap.add_argument("--key-penalty", type=int, default=0, metavar="R", help="ranks a rejected edit demotes the other edits of the same entry (thresholds excepted; 0, default: none)")
+    ap.add_argument("--key-penalty", type=int, default=2, metavar="R", help="ranks a rejected edit demotes the other edits of the same entry (thresholds excepted; default 2 here, the editor's own default is 0)")
     ap.add_argument("--per-rule", type=int, default=1, choices=(0, 1, 2), help="guard edits and priority moves: quota per rule (1, default here; the editor's own default is 0), per kind (0), or per rule for guard edits only (2)")
     ap.add_argument("--max-wall", type=float, help="stop drawing new faults after this many seconds")
     ap.add_argument("--rounds", type=int, default=40, help="proposals per fault (default 40)")
