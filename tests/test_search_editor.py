@@ -309,3 +309,27 @@ def test_pool_verifier_keeps_states_of_focus_successes_only(tmp_path):
     cap = len(ok[0].steps_log)  # the cap takes whole episodes only
     small = kept_points(focus, cap=cap)
     assert 0 < len(small) <= cap and all(sum(p.episode_id == r.episode_id for p in small) in (0, len(r.steps_log)) for r in ok)
+
+
+def test_key_penalty_demotes_the_rejected_entry_only():
+    """key_penalty: a rejected edit of an entry demotes that entry's other edits (as well as
+    its kind); a rejected threshold move demotes no entry (it has its own pattern search);
+    an acceptance halves the demotions. Off (0) by default."""
+    assert SearchEditor(0).key_penalty == 0
+    ed = SearchEditor(0, key_penalty=2)
+    ed._last_kind, ed._last_key = "guard_add", "L4.rule.GoToTarget"
+    ed._learn("verifier_rejected (focused_failed) (proposal 1):")
+    assert ed._key_penalty == {"L4.rule.GoToTarget": 2} and ed._penalty == {"guard_add": 2}
+    ed._last_kind, ed._last_key = "priority", "L4.rule.GoToTarget"
+    ed._learn("verifier_rejected (focused_failed) (proposal 2):")
+    assert ed._key_penalty == {"L4.rule.GoToTarget": 4}
+    ed._last_kind, ed._last_key, ed._last_move = "threshold", None, ("sha|L1.threshold.patience", 1, "L1.threshold.patience")
+    ed._learn("verifier_rejected (focused_failed) (proposal 3):")  # bisected first: nothing demoted
+    assert ed._key_penalty == {"L4.rule.GoToTarget": 4}
+    ed._last_kind, ed._last_key = "guard_drop", "L4.rule.GrabTarget"
+    ed._learn("accepted (proposal 4).")
+    assert ed._key_penalty == {"L4.rule.GoToTarget": 2}
+    off = SearchEditor(0)
+    off._last_kind, off._last_key = "guard_add", "L4.rule.GoToTarget"
+    off._learn("verifier_rejected (focused_failed) (proposal 1):")
+    assert off._key_penalty == {} and off._penalty == {"guard_add": 2}

@@ -395,12 +395,12 @@ def _spread(points: list[FailurePoint], n: int) -> list[FailurePoint]:
 
 
 def parse_spec(arg: str) -> SearchEditor:
-    """``search`` or ``search:seed=N,max_screen=M,max_sites=K``."""
+    """``search`` or ``search:seed=N,max_screen=M,max_sites=K,key_penalty=R``."""
     opts: dict[str, int] = {}
     for part in filter(None, (p.strip() for p in arg.split(","))):
         k, eq, v = part.partition("=")
-        if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen", "unsafe_rank", "per_rule", "safe_quota"):
-            raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N, quota=N, kind_screen=N, unsafe_rank=N, per_rule=0|1|2")
+        if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen", "unsafe_rank", "per_rule", "safe_quota", "key_penalty"):
+            raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N, quota=N, kind_screen=N, unsafe_rank=N, per_rule=0|1|2, key_penalty=N")
         try:
             opts[k] = int(v)
         except ValueError:
