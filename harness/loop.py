@@ -92,11 +92,11 @@ def evolve(
     no failure left and the protect bank has some, or when the editor has no proposal for the
     focus bank's failures; with ``rotate_after`` > 0, also after that many rejected proposals
     in a row (measured: on the TextCraft repairs a swap after 4 rejections lost a repair the
-    unswapped run made, and gained none). Either way
-    the gate is the same: an edit is kept only if it improves the bank that is the focus now
-    and does not regress the other, so both banks only ever gain. Meant for repairs, where the
-    protect bank's failures are as much the fault's as the focus bank's; the held-out bank
-    stays out of the loop."""
+    unswapped run made, and gained none). Either way the gate is the same: an edit is kept
+    only if it improves the bank that is the focus now and does not regress the other, so
+    both banks only ever gain. Meant for repairs, where the protect bank's failures are as
+    much the fault's as the focus bank's; the held-out bank stays out of the loop. The
+    verifier is handed back with its own roles."""
     out = out or sys.stderr  # looked up now: a replaced sys.stderr (tests, notebooks) is honoured
     # refuse held-out tuning before anything is written
     guard_heldout(*(banks or (Bank(domain, focus, limit, BankOptions(split, episodes)), Bank(domain, protect, limit, BankOptions(split, episodes)))), allow_heldout)
