@@ -333,3 +333,15 @@ def test_key_penalty_demotes_the_rejected_entry_only():
     off._last_kind, off._last_key = "guard_add", "L4.rule.GoToTarget"
     off._learn("verifier_rejected (focused_failed) (proposal 1):")
     assert off._key_penalty == {} and off._penalty == {"guard_add": 2}
+
+
+def test_threshold_demotion_by_key_demotes_only_the_threshold_moved():
+    """threshold_demotion="key": a threshold move rejected after its bisection demotes that
+    threshold only, not the kind (the default, "kind", demotes every threshold)."""
+    ed = SearchEditor(0, threshold_demotion="key")
+    for n in (1, 2):  # rejected, bisected; rejected again
+        ed._last_kind, ed._last_move = "threshold", ("sha0|L1.threshold.open_pct", 1, "L1.threshold.open_pct")
+        ed._learn(f"verifier_rejected (focused_failed) (proposal {n}):")
+    assert ed._penalty == {} and ed._key_penalty == {"L1.threshold.open_pct": 2} and ed._directions == {}
+    with pytest.raises(EditorError):
+        SearchEditor(0, threshold_demotion="rule")

@@ -143,6 +143,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rotate", action=argparse.BooleanOptionalAction, default=True, help="focus and protect banks take turns as the focus: they swap when the focus bank has no failure left or the editor has nothing for its failures (default: on; --no-rotate: off)")
     ap.add_argument("--rotate-after", type=int, default=0, metavar="N", help="with --rotate: also swap after N rejections in a row (default 0: never)")
     ap.add_argument("--key-penalty", type=int, default=2, metavar="R", help="ranks a rejected edit demotes the other edits of the same entry (thresholds excepted; default 2 here, the editor's own default is 0)")
+    ap.add_argument("--threshold-demotion", choices=("kind", "key"), default="kind", help="a rejected threshold move demotes every threshold (kind, default) or only the one moved (key)")
     ap.add_argument("--per-rule", type=int, default=1, choices=(0, 1, 2), help="guard edits and priority moves: quota per rule (1, default here; the editor's own default is 0), per kind (0), or per rule for guard edits only (2)")
     ap.add_argument("--max-wall", type=float, help="stop drawing new faults after this many seconds")
     ap.add_argument("--rounds", type=int, default=40, help="proposals per fault (default 40)")
@@ -217,7 +218,7 @@ def main(argv=None) -> int:
         "domain": args.domain, "kb": KBS[args.domain], "fault_seed": args.seed, "editor_seed": args.editor_seed,
         "banks": {"focus": focus.name, "protect": protect.name, "heldout": heldout.name},
         "unmutated": {"focus": [f0.solved, f0.total], "protect": [p0.solved, p0.total], "heldout": [h0.solved, h0.total], "recorded_focus_decisions": screen.n_states},
-        "budget": {"ontology_rank": ontology.RANK, "rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "max_screen": args.max_screen, "unsafe_rank": args.unsafe_rank, "per_rule": args.per_rule, "rotate": args.rotate, "rotate_after": args.rotate_after, "key_penalty": args.key_penalty, "early_stop": not args.no_early_stop},
+        "budget": {"ontology_rank": ontology.RANK, "rounds": args.rounds, "max_accepted": args.max_accepted, "episodes_per_fault": args.budget_episodes, "max_sites": args.max_sites, "kind_screen": args.kind_screen, "quota": args.quota, "max_screen": args.max_screen, "unsafe_rank": args.unsafe_rank, "per_rule": args.per_rule, "rotate": args.rotate, "rotate_after": args.rotate_after, "key_penalty": args.key_penalty, "threshold_demotion": args.threshold_demotion, "early_stop": not args.no_early_stop},
         "stopped_early_by_wall_cap": stopped_early,
         "table": table, "faults": rows, "wall_s": round(time.perf_counter() - t_all, 1),
     }
@@ -314,7 +315,7 @@ def repair_one(args, fault, dom, kb, f0, p0, h0, fm, focus, protect, heldout, wo
     start = fdir / "faulty.kb"
     start.write_text(format_kb(kb), encoding="utf-8")
     extra = {} if args.unsafe_rank is None else {"unsafe_rank": args.unsafe_rank}
-    editor = SearchEditor(args.editor_seed, max_sites=args.max_sites, kind_screen=args.kind_screen, quota=args.quota, max_screen=args.max_screen, per_rule=args.per_rule, key_penalty=args.key_penalty, **extra)
+    editor = SearchEditor(args.editor_seed, max_sites=args.max_sites, kind_screen=args.kind_screen, quota=args.quota, max_screen=args.max_screen, per_rule=args.per_rule, key_penalty=args.key_penalty, threshold_demotion=args.threshold_demotion, **extra)
     fb, pb, hb = rebank(focus, dom), rebank(protect, dom), rebank(heldout, dom)
     with open(fdir / "evolve.log", "w") as out:
         res = evolve(

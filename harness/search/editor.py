@@ -72,7 +72,7 @@ PENALTY = 2
 class SearchEditor(Editor):
     name = "search"
 
-    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 0, safe_quota: int = 0, key_penalty: int = 0):
+    def __init__(self, seed: int = 0, *, max_screen: int = MAX_SCREEN, max_sites: int = 16, quota: int = 2, kind_screen: int = 40, unsafe_rank: int = UNSAFE_RANK, per_rule: int = 0, safe_quota: int = 0, key_penalty: int = 0, threshold_demotion: str = "kind"):
         super().__init__()
         if max_screen < 1 or max_sites < 1:
             raise EditorError("search editor: max_screen and max_sites must be positive")
@@ -106,6 +106,11 @@ class SearchEditor(Editor):
         self.key_penalty = key_penalty
         self._key_penalty: dict[str, int] = {}
         self._last_key: str | None = None
+        #: a rejected threshold move (after its bisection) demotes every threshold ("kind",
+        #: the default) or only the threshold moved ("key")
+        if threshold_demotion not in ("kind", "key"):
+            raise EditorError(f"search editor: threshold_demotion must be 'kind' or 'key', not {threshold_demotion!r}")
+        self.threshold_demotion = threshold_demotion
         #: the threshold move last proposed (key, +1/-1) and, for each threshold whose last accepted
         #: move is known, its direction (the editor's own proposals only)
         self._last_move: tuple[str, int, str] | None = None
@@ -154,6 +159,10 @@ class SearchEditor(Editor):
                 # smaller move that way (bisection) before demoting thresholds
                 self._bisected.add(self._last_move[:2])
                 self._directions[self._last_move[2]] = self._last_move[1]
+            elif self._last_move is not None and self.threshold_demotion == "key":
+                t_key = self._last_move[2]
+                self._key_penalty[t_key] = self._key_penalty.get(t_key, 0) + PENALTY
+                self._directions.pop(t_key, None)
             else:
                 self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + PENALTY
                 if self._last_key is not None and self.key_penalty:
