@@ -149,7 +149,7 @@ def kept_points(records: list[EpisodeRecord], *, cap: int = MAX_KEPT) -> list[Fa
     families in bank order while they fit in ``cap`` (an episode longer than what is left is
     skipped; a shorter one later may still fit). Episodes without a kept log give none."""
     out: list[FailurePoint] = []
-    for r in _by_family([r for r in records if r.success and r.steps_log and all("state" in s for s in r.steps_log)]):
+    for r in _by_family([r for r in records if r.success and r.kept_states]):
         if len(out) + len(r.steps_log) <= cap:
             out += [_point(r, i, s, "kept") for i, s in enumerate(r.steps_log)]
     return out

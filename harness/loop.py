@@ -147,6 +147,13 @@ def evolve(
         (run_dir / "summaries" / f"round_{k:03d}.md").write_text(summary, encoding="utf-8")
         (run_dir / "summaries" / "latest.md").write_text(summary, encoding="utf-8")
 
+    def swap(k: int, why: str) -> None:
+        nonlocal rejected_run
+        rotations.append(_swap(verifier, box, k, why, out))
+        rejected_run = 0
+        fails(verifier.focus)  # re-measured with the successful episodes' states (counted)
+        write_summary(k)
+
     active, m0 = current_records()
     result.curve.append((0, m0.solved / max(1, m0.total)))
     print(f"round 0: scaffold {kb_sha(active)[:12]}: focus {focus} solved {m0.solved}/{m0.total}", file=out)
@@ -165,19 +172,14 @@ def evolve(
             break
         write_summary(k)
         if rotate and fails(verifier.protect) and (not fails(verifier.focus) or 0 < rotate_after <= rejected_run):
-            why = "the focus bank has no failure left" if not fails(verifier.focus) else f"{rejected_run} rejections in a row"
-            rotations.append(_swap(verifier, box, k, why, out))
-            rejected_run, swapped_empty = 0, False
-            fails(verifier.focus)  # re-measured with the successful episodes' states (counted)
-            write_summary(k)
+            swap(k, "the focus bank has no failure left" if not fails(verifier.focus) else f"{rejected_run} rejections in a row")
+            swapped_empty = False
         box.write_vocabulary(load_kb(box.kb_path))
         try:
             proposal = editor.propose(Round(k, box, feedback, run_verifier))
             if proposal is None and rotate and not swapped_empty and fails(verifier.protect):
-                rotations.append(_swap(verifier, box, k, "no proposal for the focus bank's failures", out))
-                rejected_run, swapped_empty = 0, True
-                fails(verifier.focus)
-                write_summary(k)
+                swap(k, "no proposal for the focus bank's failures")
+                swapped_empty = True
                 proposal = editor.propose(Round(k, box, feedback, run_verifier))
         except EditorError as e:  # the model failed (timeouts, server down, bad key): no proposal this round
             editor_error = {"round": k, "error": str(e)}

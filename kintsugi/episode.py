@@ -45,6 +45,11 @@ class EpisodeRecord:
     #: per-step records (rule, action, feedback, trace) kept for failed episodes
     steps_log: list[dict] = field(default_factory=list)
 
+    @property
+    def kept_states(self) -> bool:
+        """Its step log holds the state of every step (``run_episode(keep_states=True)``)."""
+        return bool(self.steps_log) and all("state" in s for s in self.steps_log)
+
     def summary_dict(self) -> dict:
         d = asdict(self)
         d.pop("steps_log")

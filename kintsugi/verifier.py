@@ -218,7 +218,7 @@ class Verifier:
         the states; for a loop that makes the protect bank the focus. True if one was dropped."""
         key = self._key(format_kb(kb), bank)
         recs = self.records.get(key)
-        if not self.keep_states or recs is None or not any(r.success and not (r.steps_log and all("state" in s for s in r.steps_log)) for r in recs):
+        if not self.keep_states or recs is None or not any(r.success and not r.kept_states for r in recs):
             return False
         self._cache.pop(key, None)
         self.records.pop(key, None)
