@@ -143,7 +143,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rotate", action=argparse.BooleanOptionalAction, default=True, help="focus and protect banks take turns as the focus: they swap when the focus bank has no failure left or the editor has nothing for its failures (default: on; --no-rotate: off)")
     ap.add_argument("--rotate-after", type=int, default=0, metavar="N", help="with --rotate: also swap after N rejections in a row (default 0: never)")
     ap.add_argument("--key-penalty", type=int, default=2, metavar="R", help="ranks a rejected edit demotes the other edits of the same entry (thresholds excepted; default 2 here, the editor's own default is 0)")
-    ap.add_argument("--threshold-demotion", choices=("kind", "key"), default="kind", help="a rejected threshold move demotes every threshold (kind, default) or only the one moved (key)")
+    ap.add_argument("--threshold-demotion", choices=("kind", "key"), default="key", help="a rejected threshold move demotes only the threshold moved (key, default here) or every threshold (kind, the editor's own default)")
     ap.add_argument("--per-rule", type=int, default=1, choices=(0, 1, 2), help="guard edits and priority moves: quota per rule (1, default here; the editor's own default is 0), per kind (0), or per rule for guard edits only (2)")
     ap.add_argument("--max-wall", type=float, help="stop drawing new faults after this many seconds")
     ap.add_argument("--rounds", type=int, default=40, help="proposals per fault (default 40)")

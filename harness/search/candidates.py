@@ -8,7 +8,8 @@ ranks (lower first); within a rank, in the order the evidence names them:
 -1. a threshold the editor is moving one way (its last move that way was accepted, or was a
    rejected half-way move: then the quarter-way one), moved further that way;
 0. the literal that blocked a higher rule dropped; a comparison of the rules/predicates at
-   the site inverted;
+   the site inverted, and of the predicates of an L7 ``done`` condition that held there (a
+   task ended at the site of a failed episode);
 1. priority changes between the rule that fired and the rules that also held; guard literals
    added to the rule that fired (predicates of the KB whose argument types unify with the
    rule's variables); thresholds the failing decisions read, directly (the entries at the
@@ -136,6 +137,7 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
     winners: list = []
     blocked: list[tuple] = []  # (rule entry, blocked literal text)
     mentioned_keys: set[str] = set()
+    done_tasks: set[str] = set()
     for s in sites:
         d = s.decision
         w = _editable(kb, d.rule_key)
@@ -145,6 +147,9 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
             mentioned_keys.add(d.rule_key)
         _trace_keys(d.trace, mentioned_keys)
         for wn in d.why_not:
+            # a task whose done condition held in a failed episode: the condition's predicates
+            # decide the failure as directly as a blocking literal does
+            done_tasks.update(f.key for f in wn.failures if f.kind == "gate" and f.text.endswith(" is done"))
             r = _editable(kb, wn.key)
             if r is not None and (r, wn.literal) not in blocked:
                 blocked.append((r, wn.literal))
@@ -181,7 +186,7 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
             for op in _flips(l.op):
                 flipped = ir.Cmp(op, l.left, l.right)
                 out.append(Candidate(0, "cmp_invert", _diff("modify_rule_guard", r.key, "guard", _guard_text(r.guard[:i] + (flipped,) + r.guard[i + 1 :]), f"invert {l.dsl()} in {r.name} ({op})")))
-    for e in mentioned:
+    for e in mentioned + _done_relations(kb, sorted(done_tasks)):
         if isinstance(e, ir.Relation) and e.kind in ("pred", "ground", "field"):
             out += _pred_cmp_inversions(e)
     out += _interleaved_moves([thresholds[n] for n in going], -1, directions)
@@ -233,6 +238,17 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
 
 def _loose(text: str) -> str:
     return "".join(ch for ch in text if not ch.isspace())
+
+
+def _done_relations(kb: ir.KB, task_keys: list[str]) -> list[ir.Relation]:
+    """The derived relations the ``done`` conditions of these L7 tasks name, in task and literal order."""
+    out: list[ir.Relation] = []
+    for k in task_keys:
+        t = kb.get(k)
+        for l in t.done if isinstance(t, ir.Task) else ():
+            if isinstance(l, ir.AtomLit):
+                out += [e for e in kb.entries if isinstance(e, ir.Relation) and e.name == l.atom.pred and e not in out]
+    return out
 
 
 def _pred_cmp_inversions(e: ir.Relation, rank: int = 0) -> list[Candidate]:

@@ -193,6 +193,10 @@ class SearchEditor(Editor):
         if gkey not in self._generated:  # the same KB and evidence as last round (a rejection): reuse
             self._generated = {gkey: self._sites_and_candidates(kb, points)}
         sites, states, before, n_fail, cands, kept = self._generated[gkey]
+        if self._key_penalty:
+            # an entry's demotion also orders the candidates of its kind: the quota takes the
+            # first passing candidate of a kind, which would otherwise be the demoted entry's again
+            cands = sorted(cands, key=lambda c: c.rank + self._key_penalty.get(c.diff["key"], 0))
         row["generated"] = len(cands)
         row["kept_points"] = len(kept[0])
         passing: list[tuple] = []
