@@ -44,10 +44,14 @@ def test_make_editor_search_spec():
     ed = make_editor("search:seed=3,max_screen=50")
     assert isinstance(ed, SearchEditor) and ed.seed == 3 and ed.max_screen == 50
     assert make_editor("search").seed == 0
+    assert make_editor("search").threshold_demotion == "kind"
+    assert make_editor("search:threshold_demotion=key,key_penalty=2").threshold_demotion == "key"
     with pytest.raises(EditorError, match="seed=N"):
         make_editor("search:temperature=1")
     with pytest.raises(EditorError, match="integer"):
         make_editor("search:seed=x")
+    with pytest.raises(EditorError, match="'kind' or 'key'"):
+        make_editor("search:threshold_demotion=3")
 
 
 OPENED: list[str] = []
@@ -345,3 +349,61 @@ def test_threshold_demotion_by_key_demotes_only_the_threshold_moved():
     assert ed._penalty == {} and ed._key_penalty == {"L1.threshold.open_pct": 2} and ed._directions == {}
     with pytest.raises(EditorError):
         SearchEditor(0, threshold_demotion="rule")
+
+
+def test_an_entrys_demotion_orders_the_candidates_of_its_kind(tmp_path, monkeypatch):
+    """With a quota of one passing candidate per kind, the kind's first passing candidate is
+    the one compared: a demoted entry's candidate must not take that place, or the demotion
+    would never let another edit of the same kind through."""
+    from kintsugi.harness.search import editor as editor_mod
+
+    start = mutated(tmp_path)
+    first = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenSeen", "payload": "rule OpenSeen priority 96 when closed_seen(R) do open(R)."})
+    second = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenAgain", "payload": "rule OpenAgain priority 95 when closed_here(R), not rtype_of(R, fridge) do open(R)."})
+    monkeypatch.setattr(editor_mod, "generate", lambda kb, sites, directions=None: [first, second])
+    chosen = {}
+    for demoted in (False, True):
+        ed = SearchEditor(0, max_sites=8, quota=1, kind_screen=6, key_penalty=2)
+        if demoted:
+            ed._key_penalty = {"L4.rule.OpenSeen": 2}
+        run(tmp_path, start, ed, f"demoted{demoted}", rounds=1)
+        chosen[demoted] = ed.proposals[0]["key"]
+    assert chosen == {False: "L4.rule.OpenSeen", True: "L4.rule.OpenAgain"}
+
+
+def test_a_done_condition_that_held_in_a_failure_ranks_its_comparisons_first():
+    """A task whose `done` condition holds at a failure site (its step is blocked with "task
+    ... is done"): the comparisons of the predicates that condition names are rank-0 inversions,
+    as those of a blocking literal are (reached only through the task's text, they were rank 1)."""
+    from kintsugi.engine import parse_asp_state
+    from kintsugi.syntax import kb_from_text
+    from kintsugi.harness.search.candidates import Site, generate
+
+    kb = kb_from_text(
+        """
+type item.
+raw want(item).
+raw got(item).
+raw ngot(int).
+raw ngoal(int).
+primitive command(str).
+skill GET(I: item) = command("get {I}").
+skill WAIT = command("wait").
+operator get(I: item) pre want(I) skill GET(I).
+operator wait skill WAIT.
+pred finished {
+  finished :- ngoal(K), ngot(N), N < K.
+}
+task fetch(I: item) priority 60 when want(I)
+  step take : do get(I) until got(I)
+  done finished.
+rule Plain priority 10 when want(_) do wait.
+""",
+        "done.kb",
+    )
+    st = parse_asp_state("want(apple). ngot(0). ngoal(1).")
+    d = Engine(kb).decide(st, why_not=True)
+    assert d.rule_key == "L4.rule.Plain" and any(f.text == "task fetch is done" for w in d.why_not for f in w.failures)
+    point = FailurePoint("e", "t", 0, "last", "action", d.rule_key, d.action, tuple(st.facts), ())
+    inv = [c for c in generate(kb, [Site(point, d)]) if c.kind == "cmp_invert" and c.diff["key"] == "L1.pred.finished"]
+    assert [c.rank for c in inv] == [0, 0] and "N >= K" in inv[0].diff["payload"]

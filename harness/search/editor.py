@@ -408,12 +408,18 @@ def _spread(points: list[FailurePoint], n: int) -> list[FailurePoint]:
 
 
 def parse_spec(arg: str) -> SearchEditor:
-    """``search`` or ``search:seed=N,max_screen=M,max_sites=K,key_penalty=R``."""
-    opts: dict[str, int] = {}
+    """``search`` or ``search:seed=N,max_screen=M,max_sites=K,key_penalty=R,threshold_demotion=key``."""
+    opts: dict = {}
+    ints = ("seed", "max_screen", "max_sites", "quota", "kind_screen", "unsafe_rank", "per_rule", "safe_quota", "key_penalty")
     for part in filter(None, (p.strip() for p in arg.split(","))):
         k, eq, v = part.partition("=")
-        if not eq or k not in ("seed", "max_screen", "max_sites", "quota", "kind_screen", "unsafe_rank", "per_rule", "safe_quota", "key_penalty"):
-            raise EditorError(f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N, quota=N, kind_screen=N, unsafe_rank=N, per_rule=0|1|2, key_penalty=N")
+        if not eq or k not in ints + ("threshold_demotion",):
+            raise EditorError(
+                f"search editor option {part!r}: use seed=N, max_screen=N, max_sites=N, quota=N, kind_screen=N, unsafe_rank=N, per_rule=0|1|2, key_penalty=N, threshold_demotion=kind|key"
+            )
+        if k == "threshold_demotion":
+            opts[k] = v  # the constructor says what it accepts
+            continue
         try:
             opts[k] = int(v)
         except ValueError:
