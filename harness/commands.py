@@ -100,7 +100,11 @@ def cmd_repair(args) -> int:
     from kintsugi.gate import load_kb
     from .loop import evolve
     from .search import SearchEditor
+    from .editors import EditorError
+    from .search.editor import parse_spec
 
+    if args.search_options and any(p.strip().startswith("seed=") for p in args.search_options.split(",")):
+        raise UsageError("--search-options: give the seed with --seed")
     if args.budget_episodes is not None and args.budget_episodes < 1:
         raise UsageError("--budget-episodes must be positive")
     if args.rounds < 1:
@@ -109,6 +113,10 @@ def cmd_repair(args) -> int:
         raise UsageError("--max-accepted must be positive")
     if args.rotate_after < 0:
         raise UsageError("--rotate-after must be 0 (never) or positive")
+    try:
+        editor = parse_spec(f"seed={args.seed},{args.search_options}") if args.search_options else SearchEditor(args.seed)
+    except EditorError as e:
+        raise UsageError(f"--search-options: {e}") from None
     load_kb(args.kb)  # a missing or broken KB is an error before anything is written
     gate = args.gate or ("local" if backend_config(args).name == "local" else "pool")
     run_dir = args.run_dir or Path("runs") / f"repair-{args.domain}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -116,7 +124,6 @@ def cmd_repair(args) -> int:
     verifier = _gate_verifier(args, gate, banks, sys.stderr)
     print(f"repair {args.kb}: domain {args.domain}, focus {args.focus}, protect {args.protect}, gate {gate}"
           f"{', at most ' + str(args.budget_episodes) + ' evaluation episodes' if args.budget_episodes else ''}; run directory {run_dir}", file=sys.stderr, flush=True)
-    editor = SearchEditor(args.seed)
     result = evolve(
         args.domain, args.kb, editor, focus=args.focus, protect=args.protect, run_dir=run_dir, rounds=args.rounds,
         health=args.health, smoke=args.smoke, workers=args.workers, limit=args.limit, budget_episodes=args.budget_episodes,
@@ -174,6 +181,8 @@ def register(add) -> None:
     sp.add_argument("--budget-episodes", type=int, help="stop proposing once the gate has spent this many evaluation episodes")
     sp.add_argument("--rounds", type=int, default=30, help="at most this many proposals (default 30)")
     sp.add_argument("--seed", type=int, default=0, help="search editor seed (permutes candidates of equal rank)")
+    sp.add_argument("--search-options", default="", metavar="K=V,...",
+                    help="the search editor's other options, as after `search:` in evolve's --editor (e.g. key_penalty=2,threshold_demotion=key)")
     sp.add_argument("--run-dir", help="run directory (default runs/repair-...)")
     sp.add_argument("-o", "--output", help="write the repaired KB here (atomically)")
     sp.add_argument("--rotate", action="store_true", help=ROTATE_HELP)

@@ -163,70 +163,72 @@ def evolve(
     rejected_run = 0  # rejected proposals in a row, since the last acceptance or swap
     swapped_empty = False  # the last swap was for want of a proposal: a second one ends the run
     rotations: list[dict] = []
-    for k in range(1, rounds + 1):
-        if budget_episodes is not None and ledger.budget(run_id)["eval_episodes"] + rot_episodes[0] >= budget_episodes:
-            print(f"round {k}: the episode budget ({budget_episodes}) is spent", file=out)
-            break
-        if max_accepted is not None and accepted >= max_accepted:
-            print(f"round {k}: {accepted} edits accepted, the limit", file=out)
-            break
-        write_summary(k)
-        if rotate and fails(verifier.protect) and (not fails(verifier.focus) or 0 < rotate_after <= rejected_run):
-            swap(k, "the focus bank has no failure left" if not fails(verifier.focus) else f"{rejected_run} rejections in a row")
-            swapped_empty = False
-        box.write_vocabulary(load_kb(box.kb_path))
-        try:
-            proposal = editor.propose(Round(k, box, feedback, run_verifier))
-            if proposal is None and rotate and not swapped_empty and fails(verifier.protect):
-                swap(k, "no proposal for the focus bank's failures")
-                swapped_empty = True
+    try:
+        for k in range(1, rounds + 1):
+            if budget_episodes is not None and ledger.budget(run_id)["eval_episodes"] + rot_episodes[0] >= budget_episodes:
+                print(f"round {k}: the episode budget ({budget_episodes}) is spent", file=out)
+                break
+            if max_accepted is not None and accepted >= max_accepted:
+                print(f"round {k}: {accepted} edits accepted, the limit", file=out)
+                break
+            write_summary(k)
+            if rotate and fails(verifier.protect) and (not fails(verifier.focus) or 0 < rotate_after <= rejected_run):
+                swap(k, "the focus bank has no failure left" if not fails(verifier.focus) else f"{rejected_run} rejections in a row")
+                swapped_empty = False
+            box.write_vocabulary(load_kb(box.kb_path))
+            try:
                 proposal = editor.propose(Round(k, box, feedback, run_verifier))
-        except EditorError as e:  # the model failed (timeouts, server down, bad key): no proposal this round
-            editor_error = {"round": k, "error": str(e)}
-            print(f"round {k}: the editor failed, the run stops: {e}", file=out)
-            break
-        if proposal is None:
-            print(f"round {k}: the editor has no more proposals", file=out)
-            break
-        before = verifier._evaluate(load_kb(box.kb_path), verifier.focus)[0]
-        try:
-            diff = parse_diff(proposal if isinstance(proposal, (str, dict)) else json.dumps(proposal))
-        except DiffError as e:
-            if proposal == NO_DIFF:  # say so, not "not valid JSON"
-                e = DiffError(f"no KBDiff: no submit_diff call within the turn limit ({getattr(editor, 'max_turns', '?')} model turns); end each round with submit_diff")
-            base = load_kb(box.kb_path)
-            ledger.init_head(name, kb_sha(base), format_kb(base))
-            pid = ledger.record(
-                name=name, run_id=run_id, diff={"raw": proposal if isinstance(proposal, str) else json.dumps(proposal)},
-                decision="apply_failed", reason="apply_failed", message=str(e), base_sha=kb_sha(base), base_text=format_kb(base),
-            )
-            feedback = f"apply_failed (proposal {pid}): {e}"
-            log = RoundLog(k, "?", "?", "apply_failed", "apply_failed", before.solved, None, before.total, str(e))
+                if proposal is None and rotate and not swapped_empty and fails(verifier.protect):
+                    swap(k, "no proposal for the focus bank's failures")
+                    swapped_empty = True
+                    proposal = editor.propose(Round(k, box, feedback, run_verifier))
+            except EditorError as e:  # the model failed (timeouts, server down, bad key): no proposal this round
+                editor_error = {"round": k, "error": str(e)}
+                print(f"round {k}: the editor failed, the run stops: {e}", file=out)
+                break
+            if proposal is None:
+                print(f"round {k}: the editor has no more proposals", file=out)
+                break
+            before = verifier._evaluate(load_kb(box.kb_path), verifier.focus)[0]
+            try:
+                diff = parse_diff(proposal if isinstance(proposal, (str, dict)) else json.dumps(proposal))
+            except DiffError as e:
+                if proposal == NO_DIFF:  # say so, not "not valid JSON"
+                    e = DiffError(f"no KBDiff: no submit_diff call within the turn limit ({getattr(editor, 'max_turns', '?')} model turns); end each round with submit_diff")
+                base = load_kb(box.kb_path)
+                ledger.init_head(name, kb_sha(base), format_kb(base))
+                pid = ledger.record(
+                    name=name, run_id=run_id, diff={"raw": proposal if isinstance(proposal, str) else json.dumps(proposal)},
+                    decision="apply_failed", reason="apply_failed", message=str(e), base_sha=kb_sha(base), base_text=format_kb(base),
+                )
+                feedback = f"apply_failed (proposal {pid}): {e}"
+                log = RoundLog(k, "?", "?", "apply_failed", "apply_failed", before.solved, None, before.total, str(e))
+                result.rounds.append(log)
+                print(f"round {k}: unparseable proposal: apply_failed: {str(e)[:200]}", file=out)
+                continue
+            g = gate(box.kb_path, diff, verifier, ledger, name=name, run_id=run_id)
+            fa = g.verdict.focus_after if g.verdict else None
+            after = fa.solved if fa else None
+            ran = fa.total if fa else None
+            partial = ran is not None and ran < before.total
+            log = RoundLog(k, diff.op, diff.key, g.decision, g.reason, before.solved, after, before.total, g.message, ran, partial)
             result.rounds.append(log)
-            print(f"round {k}: unparseable proposal: apply_failed: {str(e)[:200]}", file=out)
-            continue
-        g = gate(box.kb_path, diff, verifier, ledger, name=name, run_id=run_id)
-        fa = g.verdict.focus_after if g.verdict else None
-        after = fa.solved if fa else None
-        ran = fa.total if fa else None
-        partial = ran is not None and ran < before.total
-        log = RoundLog(k, diff.op, diff.key, g.decision, g.reason, before.solved, after, before.total, g.message, ran, partial)
-        result.rounds.append(log)
-        shown = _focus_shown(before, fa, partial, getattr(verifier, "health", None))
-        print(f"round {k}: {diff.op} {diff.key}: {g.decision}{' (' + g.reason + ')' if g.reason else ''}; focus {shown}", file=out)
-        rejected_run = 0 if g.decision == "kept" else rejected_run + 1
-        if g.decision == "kept":
-            swapped_empty = False
-            accepted += 1
-            m = g.verdict.focus_after  # type: ignore[union-attr]
-            result.curve.append((accepted, m.solved / max(1, m.total)))
-        elif g.message and g.decision == "apply_failed":
-            for line in _reason_lines(g.message):
-                print(f"         {line}", file=out)
-        feedback = g.feedback()
-    if len(rotations) % 2:  # the caller's verifier ends as it came: its focus bank the focus
-        verifier.focus, verifier.protect = verifier.protect, verifier.focus
-        print(f"final: the banks take their roles back: focus {verifier.focus.name}, protect {verifier.protect.name}", file=out)
+            shown = _focus_shown(before, fa, partial, getattr(verifier, "health", None))
+            print(f"round {k}: {diff.op} {diff.key}: {g.decision}{' (' + g.reason + ')' if g.reason else ''}; focus {shown}", file=out)
+            rejected_run = 0 if g.decision == "kept" else rejected_run + 1
+            if g.decision == "kept":
+                swapped_empty = False
+                accepted += 1
+                m = g.verdict.focus_after  # type: ignore[union-attr]
+                result.curve.append((accepted, m.solved / max(1, m.total)))
+            elif g.message and g.decision == "apply_failed":
+                for line in _reason_lines(g.message):
+                    print(f"         {line}", file=out)
+            feedback = g.feedback()
+    finally:
+        if len(rotations) % 2:  # the caller's verifier ends as it came, also when a round raises: its focus bank the focus
+            verifier.focus, verifier.protect = verifier.protect, verifier.focus
+            print(f"final: the banks take their roles back: focus {verifier.focus.name}, protect {verifier.protect.name}", file=out)
     active, mf = current_records()
     result.final_focus = (mf.solved, mf.total)
     result.budget = ledger.budget(run_id)

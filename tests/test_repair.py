@@ -4,6 +4,7 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import pytest
 
 from kintsugi.cli import main
 from kintsugi.gate import load_kb
@@ -66,6 +67,13 @@ def test_repair_rejects_a_bad_budget(tmp_path, capsys):
     code = main(["repair", str(KITCHEN), "--domain", "kitchen", "--focus", FOCUS, "--protect", PROTECT, "--budget-episodes", "0", "--run-dir", str(tmp_path / "r")])
     assert code != 0
     assert "budget-episodes" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("opts, says", [("foo=1", "threshold_demotion=kind|key"), ("threshold_demotion=x", "'kind' or 'key'"), ("seed=2", "--seed")])
+def test_repair_rejects_bad_search_options_before_any_run(tmp_path, capsys, opts, says):
+    code = main(["repair", str(KITCHEN), "--domain", "kitchen", "--focus", FOCUS, "--protect", PROTECT, "--search-options", opts, "--run-dir", str(tmp_path / "r")])
+    assert code == 64 and says in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
 
 
 def _bench():
@@ -229,3 +237,33 @@ def test_rotate_after_swaps_on_a_run_of_rejections(tmp_path):
     assert v.focus is focus  # given back at the end
     rows = [json.loads(l) for l in (tmp_path / "run/rounds.jsonl").read_text().splitlines()]
     assert [r["total"] for r in rows] == [10, 6]  # round 2 was gated on the protect bank as the focus
+
+
+def test_rotate_gives_the_roles_back_when_a_round_raises(tmp_path):
+    """A fault out of a round after a swap (here the editor's, not an EditorError) propagates,
+    and the caller's verifier still ends with its own focus and protect banks."""
+    import io
+
+    from kintsugi.harness.editors import ReplayEditor
+    from kintsugi.harness.loop import evolve
+    from kintsugi.harness.search.rollout import LocalVerifier
+
+    class Breaks(ReplayEditor):
+        def propose(self, rnd):
+            if rnd.number == 2:
+                raise RuntimeError("editor broke")
+            return super().propose(rnd)
+
+    bad = _with(load_kb(KITCHEN), "L4.rule.DepositAtGoal", priority=45)
+    start = tmp_path / "bad.kb"
+    start.write_text(format_kb(bad), encoding="utf-8")
+    worse = {"op": "modify_priority", "layer": "L4", "key": "L4.rule.TransportToGoal", "path": "priority", "payload": {"priority": 1}}
+    (tmp_path / "p.jsonl").write_text((json.dumps(worse) + "\n") * 2, encoding="utf-8")
+    focus, protect = Bank("kitchen", "seed:0-9"), Bank("kitchen", "seed:10-15")
+    v = LocalVerifier("kitchen", focus, protect, smoke=0)
+    out = io.StringIO()
+    with pytest.raises(RuntimeError, match="editor broke"):
+        evolve("kitchen", start, Breaks(tmp_path / "p.jsonl"), focus=focus.name, protect=protect.name, run_dir=tmp_path / "run",
+               rounds=2, smoke=0, banks=(focus, protect), verifier=v, out=out, rotate=True, rotate_after=1)
+    assert "round 2: the banks swap roles" in out.getvalue()
+    assert v.focus is focus and v.protect is protect

@@ -159,14 +159,14 @@ class SearchEditor(Editor):
                 # smaller move that way (bisection) before demoting thresholds
                 self._bisected.add(self._last_move[:2])
                 self._directions[self._last_move[2]] = self._last_move[1]
-            elif self._last_move is not None and self.threshold_demotion == "key":
-                t_key = self._last_move[2]
-                self._key_penalty[t_key] = self._key_penalty.get(t_key, 0) + PENALTY
-                self._directions.pop(t_key, None)
             else:
-                self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + PENALTY
-                if self._last_key is not None and self.key_penalty:
-                    self._key_penalty[self._last_key] = self._key_penalty.get(self._last_key, 0) + self.key_penalty
+                if self._last_move is not None and self.threshold_demotion == "key":
+                    t_key = self._last_move[2]
+                    self._key_penalty[t_key] = self._key_penalty.get(t_key, 0) + PENALTY
+                else:
+                    self._penalty[self._last_kind] = self._penalty.get(self._last_kind, 0) + PENALTY
+                    if self._last_key is not None and self.key_penalty:
+                        self._key_penalty[self._last_key] = self._key_penalty.get(self._last_key, 0) + self.key_penalty
                 if self._last_move is not None:
                     self._directions.pop(self._last_move[2], None)  # that way no longer gains: back to both ways
             self._last_kind = None
