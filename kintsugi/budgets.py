@@ -184,9 +184,10 @@ _DOG = _Watchdog()
 
 
 def _reset_after_fork() -> None:
-    global _DOG, _OWNER
+    global _DOG, _OWNER, _OWNER_LOCK
     _DOG = _Watchdog()
     _OWNER = None
+    _OWNER_LOCK = threading.Lock()  # a lock held by a parent's thread at the fork would stay held
     _reading[0] = -1.0
 
 
@@ -204,19 +205,25 @@ def call_guarded(engine: "Engine", budgets: Budgets | None, fn: Callable[[], T],
         return fn()
     global _OWNER
     me = threading.get_ident()
-    if _OWNER is not None and _OWNER != me:
+    # the guard is a thread ident, taken under a lock held for the check-and-take only: two
+    # threads cannot both take it, and a timeout delivered while guarded cannot leave it
+    # taken for good. The same thread may re-enter; only the call that took it gives it back.
+    with _OWNER_LOCK:
+        took = _OWNER is None
+        if took:
+            _OWNER = me
+    if not took and _OWNER != me:
         return fn()
-    # a thread ident, not a lock: a timeout delivered between taking and entering the
-    # guard cannot leave the guard taken for good (the same thread may always re-enter)
-    _OWNER = me
     try:
         return _guarded(engine, budgets, fn, what)
     finally:
-        _OWNER = None
+        if took:
+            _OWNER = None
 
 
 #: the thread whose decision is guarded now (the data limit is per process: one at a time)
 _OWNER: int | None = None
+_OWNER_LOCK = threading.Lock()
 
 
 def _guarded(engine: "Engine", budgets: Budgets, fn: Callable[[], T], what: str) -> T:

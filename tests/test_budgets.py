@@ -87,6 +87,36 @@ def test_an_error_inside_the_decision_leaves_no_guard_behind(exc):
     assert call_guarded(ok, Budgets(grounding_s=0.3), lambda: ok.decide(STATE)).action == "go(a)"
 
 
+def test_one_thread_holds_the_guard_and_a_nested_call_keeps_it():
+    """The data limit is per process: while one thread's decision is guarded, another
+    thread's runs unguarded; the guarding thread may re-enter, and only its outer call gives
+    the guard back."""
+    import threading
+
+    from kintsugi import budgets as B
+
+    ok = Engine(kb_from_text(RUNAWAY.replace("c(N + 1) :- c(N).", "c(N + 1) :- c(N), N < 9."), "ok.kb"))
+    inside, release = threading.Event(), threading.Event()
+    seen: dict = {}
+
+    def fn():
+        seen["owner"] = B._OWNER
+        call_guarded(ok, Budgets(grounding_s=5.0), lambda: ok.decide(STATE))  # nested, same thread
+        seen["after_nested"] = B._OWNER
+        inside.set()
+        release.wait(10)
+        return 1
+
+    t = threading.Thread(target=lambda: call_guarded(ok, Budgets(grounding_s=5.0), fn))
+    t.start()
+    assert inside.wait(10)
+    seen["other"] = call_guarded(ok, Budgets(grounding_s=5.0), lambda: B._OWNER)  # unguarded: the guard is t's
+    release.set()
+    t.join(10)
+    assert seen["owner"] == seen["after_nested"] == seen["other"] == t.ident
+    assert B._OWNER is None
+
+
 def test_solve_cli_returns_in_seconds_on_runaway_recursion(tmp_path):
     kb = tmp_path / "runaway.kb"
     kb.write_text(RUNAWAY, encoding="utf-8")
