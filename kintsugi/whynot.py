@@ -382,7 +382,7 @@ class Explainer:
             return f"task {task} is not active" + (f" ({why})" if why else "")
         done = [s for s in self.model.lookup("k_tdone", 2) if s.arguments[0].name == task]
         if len(done) == len(active):
-            return f"task {task} is done"
+            return task_done_text(task)
         cur = sorted({str(s.arguments[1]) for s in self.model.lookup("k_cur", 3) if s.arguments[0].name == task})
         return f"step {step} is not current (current: {', '.join(cur) or 'none'})"
 
@@ -393,6 +393,12 @@ class Explainer:
             return [Failure("task step", f"step {step} of task {task}", t.key, self.step_state(task, step), "gate")]
         fails, _ = walk(self.pre_parts(cand.action, set()), self.model, self.thr)
         return fails
+
+
+def task_done_text(task: str) -> str:
+    """What a step's why-not says when its task's ``done`` condition holds (the search editor
+    reads it: that condition's predicates are then evidence of the failure)."""
+    return f"task {task} is done"
 
 
 def why_not(engine: Compiled, model: Model, winner: Candidate | None, prover: Prover) -> tuple[WhyNot, ...]:

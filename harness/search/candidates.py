@@ -45,6 +45,7 @@ from dataclasses import dataclass, replace
 from itertools import product
 
 from kintsugi import ir
+from kintsugi.whynot import task_done_text
 
 from . import ontology
 from .clauses import clause_edits
@@ -149,7 +150,7 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
         for wn in d.why_not:
             # a task whose done condition held in a failed episode: the condition's predicates
             # decide the failure as directly as a blocking literal does
-            done_tasks.update(f.key for f in wn.failures if f.kind == "gate" and f.text.endswith(" is done"))
+            done_tasks.update(f.key for f in wn.failures if f.kind == "gate" and isinstance(kb.get(f.key), ir.Task) and f.text == task_done_text(kb.get(f.key).name))
             r = _editable(kb, wn.key)
             if r is not None and (r, wn.literal) not in blocked:
                 blocked.append((r, wn.literal))
