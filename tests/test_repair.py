@@ -212,12 +212,9 @@ def test_rotate_makes_the_protect_banks_failures_the_focus(tmp_path):
     assert res.budget["eval_episodes"] == sum(p["eval_episodes"] or 0 for p in props) + res.budget["rotation_episodes"]
 
 
-def test_rotate_after_swaps_on_a_run_of_rejections(tmp_path):
-    """``rotate_after=1``: after one rejected proposal the banks swap (both have failures)."""
-    import io
-
-    from kintsugi.harness.editors import ReplayEditor
-    from kintsugi.harness.loop import evolve
+def _two_failing_banks(tmp_path):
+    """A kitchen KB that fails on both banks, two copies of a proposal the gate rejects, and a
+    local verifier: (bad KB, its path, the proposals file, focus, protect, verifier)."""
     from kintsugi.harness.search.rollout import LocalVerifier
 
     bad = _with(load_kb(KITCHEN), "L4.rule.DepositAtGoal", priority=45)
@@ -227,9 +224,20 @@ def test_rotate_after_swaps_on_a_run_of_rejections(tmp_path):
     (tmp_path / "p.jsonl").write_text((json.dumps(worse) + "\n") * 2, encoding="utf-8")
     focus, protect = Bank("kitchen", "seed:0-9"), Bank("kitchen", "seed:10-15")
     v = LocalVerifier("kitchen", focus, protect, smoke=0)
+    return bad, start, tmp_path / "p.jsonl", focus, protect, v
+
+
+def test_rotate_after_swaps_on_a_run_of_rejections(tmp_path):
+    """``rotate_after=1``: after one rejected proposal the banks swap (both have failures)."""
+    import io
+
+    from kintsugi.harness.editors import ReplayEditor
+    from kintsugi.harness.loop import evolve
+
+    bad, start, proposals, focus, protect, v = _two_failing_banks(tmp_path)
     assert v._evaluate(bad, focus)[0].solved < 10 and v._evaluate(bad, protect)[0].solved < 6
     out = io.StringIO()
-    evolve("kitchen", start, ReplayEditor(tmp_path / "p.jsonl"), focus=focus.name, protect=protect.name, run_dir=tmp_path / "run",
+    evolve("kitchen", start, ReplayEditor(proposals), focus=focus.name, protect=protect.name, run_dir=tmp_path / "run",
            rounds=2, smoke=0, banks=(focus, protect), verifier=v, out=out, rotate=True, rotate_after=1)
     lines = out.getvalue().splitlines()
     assert "round 2: the banks swap roles (1 rejections in a row): focus seed:10-15, protect seed:0-9" in lines
@@ -246,7 +254,6 @@ def test_rotate_gives_the_roles_back_when_a_round_raises(tmp_path):
 
     from kintsugi.harness.editors import ReplayEditor
     from kintsugi.harness.loop import evolve
-    from kintsugi.harness.search.rollout import LocalVerifier
 
     class Breaks(ReplayEditor):
         def propose(self, rnd):
@@ -254,16 +261,10 @@ def test_rotate_gives_the_roles_back_when_a_round_raises(tmp_path):
                 raise RuntimeError("editor broke")
             return super().propose(rnd)
 
-    bad = _with(load_kb(KITCHEN), "L4.rule.DepositAtGoal", priority=45)
-    start = tmp_path / "bad.kb"
-    start.write_text(format_kb(bad), encoding="utf-8")
-    worse = {"op": "modify_priority", "layer": "L4", "key": "L4.rule.TransportToGoal", "path": "priority", "payload": {"priority": 1}}
-    (tmp_path / "p.jsonl").write_text((json.dumps(worse) + "\n") * 2, encoding="utf-8")
-    focus, protect = Bank("kitchen", "seed:0-9"), Bank("kitchen", "seed:10-15")
-    v = LocalVerifier("kitchen", focus, protect, smoke=0)
+    bad, start, proposals, focus, protect, v = _two_failing_banks(tmp_path)
     out = io.StringIO()
     with pytest.raises(RuntimeError, match="editor broke"):
-        evolve("kitchen", start, Breaks(tmp_path / "p.jsonl"), focus=focus.name, protect=protect.name, run_dir=tmp_path / "run",
+        evolve("kitchen", start, Breaks(proposals), focus=focus.name, protect=protect.name, run_dir=tmp_path / "run",
                rounds=2, smoke=0, banks=(focus, protect), verifier=v, out=out, rotate=True, rotate_after=1)
     assert "round 2: the banks swap roles" in out.getvalue()
     assert v.focus is focus and v.protect is protect

@@ -264,6 +264,12 @@ def test_thresholds_reached_through_the_dependency_graph():
     assert outcome(moved, st)[:2] == before[0][:2]  # the action alone did not change
 
 
+#: two new kitchen rules that open a closed receptacle; with OpenHere deleted both change the
+#: failing decisions, and the first also changes a decision of a successful focus episode
+OPEN_SEEN = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenSeen", "payload": "rule OpenSeen priority 96 when closed_seen(R) do open(R)."})
+OPEN_AGAIN = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenAgain", "payload": "rule OpenAgain priority 95 when closed_here(R), not rtype_of(R, fridge) do open(R)."})
+
+
 def test_kept_points_make_a_safe_candidate_win(tmp_path, monkeypatch):
     """The focus bank's successful episodes are evidence too (``kept`` points): of two
     candidates that change the same failing decisions, the one that also changes decisions
@@ -276,8 +282,7 @@ def test_kept_points_make_a_safe_candidate_win(tmp_path, monkeypatch):
     from kintsugi.harness.search.rollout import LocalVerifier
 
     start = mutated(tmp_path)
-    unsafe = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenSeen", "payload": "rule OpenSeen priority 96 when closed_seen(R) do open(R)."})
-    safe = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenAgain", "payload": "rule OpenAgain priority 95 when closed_here(R), not rtype_of(R, fridge) do open(R)."})
+    unsafe, safe = OPEN_SEEN, OPEN_AGAIN
     monkeypatch.setattr(editor_mod, "generate", lambda kb, sites, directions=None: [unsafe, safe])
     chosen = {}
     for keep in (True, False):
@@ -358,9 +363,7 @@ def test_an_entrys_demotion_orders_the_candidates_of_its_kind(tmp_path, monkeypa
     from kintsugi.harness.search import editor as editor_mod
 
     start = mutated(tmp_path)
-    first = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenSeen", "payload": "rule OpenSeen priority 96 when closed_seen(R) do open(R)."})
-    second = Candidate(1, "rule", {"op": "add_rule", "layer": "L4", "key": "L4.rule.OpenAgain", "payload": "rule OpenAgain priority 95 when closed_here(R), not rtype_of(R, fridge) do open(R)."})
-    monkeypatch.setattr(editor_mod, "generate", lambda kb, sites, directions=None: [first, second])
+    monkeypatch.setattr(editor_mod, "generate", lambda kb, sites, directions=None: [OPEN_SEEN, OPEN_AGAIN])
     chosen = {}
     for demoted in (False, True):
         ed = SearchEditor(0, max_sites=8, quota=1, kind_screen=6, key_penalty=2)
