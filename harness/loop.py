@@ -172,9 +172,11 @@ def evolve(
                 print(f"round {k}: {accepted} edits accepted, the limit", file=out)
                 break
             write_summary(k)
-            if rotate and fails(verifier.protect) and (not fails(verifier.focus) or 0 < rotate_after <= rejected_run):
-                swap(k, "the focus bank has no failure left" if not fails(verifier.focus) else f"{rejected_run} rejections in a row")
-                swapped_empty = False
+            if rotate and fails(verifier.protect):
+                focus_fails = fails(verifier.focus)
+                if not focus_fails or 0 < rotate_after <= rejected_run:
+                    swap(k, "the focus bank has no failure left" if not focus_fails else f"{rejected_run} rejections in a row")
+                    swapped_empty = False
             box.write_vocabulary(load_kb(box.kb_path))
             try:
                 proposal = editor.propose(Round(k, box, feedback, run_verifier))

@@ -150,7 +150,7 @@ def generate(kb: ir.KB, sites: list[Site], directions: dict[str, int] | None = N
         for wn in d.why_not:
             # a task whose done condition held in a failed episode: the condition's predicates
             # decide the failure as directly as a blocking literal does
-            done_tasks.update(f.key for f in wn.failures if f.kind == "gate" and isinstance(kb.get(f.key), ir.Task) and f.text == task_done_text(kb.get(f.key).name))
+            done_tasks.update(f.key for f in wn.failures if f.kind == "gate" and isinstance(task := kb.get(f.key), ir.Task) and f.text == task_done_text(task.name))
             r = _editable(kb, wn.key)
             if r is not None and (r, wn.literal) not in blocked:
                 blocked.append((r, wn.literal))
